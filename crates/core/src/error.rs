@@ -1,0 +1,80 @@
+//! The one error type of the core crate.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong while reading or writing rdhslam's files.
+#[derive(Debug, thiserror::Error)]
+pub enum CoreError {
+    /// An I/O failure on a named file.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file that could not be read or written.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A text file with a line that does not parse.
+    #[error("{path}:{line}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong with the line.
+        message: String,
+    },
+    /// A configuration file without a required key.
+    #[error("{path}: missing key `{key}`")]
+    MissingKey {
+        /// The configuration file.
+        path: PathBuf,
+        /// The key that is absent.
+        key: String,
+    },
+    /// A configuration key whose value has the wrong type or shape.
+    #[error("{path}: key `{key}`: {message}")]
+    BadValue {
+        /// The configuration file.
+        path: PathBuf,
+        /// The key.
+        key: String,
+        /// What is wrong with its value.
+        message: String,
+    },
+    /// An image that cannot be decoded or has the wrong format.
+    #[error("{path}: {message}")]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A sequence folder that is structurally unusable.
+    #[error("{path}: {message}")]
+    Sequence {
+        /// The sequence folder or list file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A failure inside OpenCV.
+    #[error("OpenCV: {0}")]
+    OpenCv(#[from] opencv::Error),
+    /// Invalid arguments to a computation (sizes that do not match, empty input, ...).
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Result alias for the core crate.
+pub type Result<T> = std::result::Result<T, CoreError>;
+
+impl CoreError {
+    /// Wrap an I/O error with the path it happened on.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        CoreError::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,30 @@
+//! rdhslam core: the types and file formats every stage shares.
+//!
+//! - [`camera`]: the pinhole camera with Brown–Conrady distortion (k1, k2, p1, p2, k3).
+//! - [`pose`]: rigid transforms named for what they map (`world_from_cam`), trajectories.
+//! - [`image`] and [`frame`]: plain images and the RDH frame (registered RGB, depth, thermal).
+//! - [`calibration`]: the rig file (OpenCV FileStorage YAML).
+//! - [`sequence`]: the sequence folder reader (TUM-style lists, timestamp association).
+//! - [`tum`]: TUM trajectory files.
+//! - [`atomic`]: outputs written to a temporary name and renamed.
+//!
+//! Units are metres, seconds and radians inside the code; millimetres only at the file boundary.
+
+pub mod atomic;
+pub mod calibration;
+pub mod camera;
+pub mod error;
+pub mod frame;
+pub mod image;
+pub mod pose;
+pub mod real_data;
+pub mod sequence;
+pub mod tum;
+
+pub use calibration::{Rig, ThermalCamera, ThermalPolarity};
+pub use camera::{Distortion, PinholeCamera};
+pub use error::{CoreError, Result};
+pub use frame::{RawFrame, RdhFrame};
+pub use image::Image;
+pub use pose::{Pose, StampedPose, Trajectory};
+pub use sequence::{Sequence, SequenceOptions};
