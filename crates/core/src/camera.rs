@@ -280,9 +280,9 @@ mod tests {
 
     fn grid_points() -> Vec<Point3<f64>> {
         let mut pts = Vec::new();
-        for i in -5..=5 {
+        for i in -5i32..=5 {
             for j in -4..=4 {
-                let z = 0.8 + 0.37 * ((i + j) as i32).rem_euclid(5) as f64;
+                let z = 0.8 + 0.37 * (i + j).rem_euclid(5) as f64;
                 pts.push(Point3::new(0.06 * i as f64 * z, 0.06 * j as f64 * z, z));
             }
         }
