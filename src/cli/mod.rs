@@ -1,0 +1,40 @@
+//! The `rdhslam` command line: one module per subcommand.
+
+pub mod eval;
+pub mod transform;
+
+use clap::{Parser, Subcommand};
+
+/// rdhslam: visual SLAM for indoor scenes with moving people (RGB-D + thermal).
+///
+/// Trajectories are TUM files (`timestamp tx ty tz qx qy qz qw`, camera-to-world, metres).
+/// Every output is written to a temporary name and renamed, so an interrupted run never leaves
+/// a half-written file.
+#[derive(Debug, Parser)]
+#[command(name = "rdhslam", version, about, long_about)]
+pub struct Cli {
+    /// Print only errors.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Evaluate trajectories: ATE and RPE against ground truth (evo's definitions), and the
+    /// difference between two estimates of the same sequence (e.g. rdhslam vs plain ORB-SLAM2).
+    Eval(eval::EvalArgs),
+    /// Move every pose of a trajectory by one rigid transform of the world frame.
+    Transform(transform::TransformArgs),
+}
+
+/// Run the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Eval(args) => eval::run(&args, cli.quiet),
+        Command::Transform(args) => transform::run(&args, cli.quiet),
+    }
+}

@@ -1,0 +1,11 @@
+//! rdhslam: visual SLAM for indoor scenes with moving people, from RGB-D plus thermal.
+//!
+//! The root package is the facade: it re-exports the stage crates, owns the one `cxx` bridge to
+//! the C++ backend ([`ffi`], used only by its safe wrapper [`slam`]) and the plots.
+
+pub use rdh_core as core;
+pub use rdh_eval as eval;
+
+pub mod ffi;
+pub mod plot;
+pub mod slam;
