@@ -128,7 +128,15 @@ fn main() {
 
     let mut deps = Deps::default();
     deps.probe("eigen3", Some(&[]));
-    deps.probe("opencv4", Some(&["opencv_core"]));
+    deps.probe(
+        "opencv4",
+        Some(&[
+            "opencv_calib3d",
+            "opencv_features2d",
+            "opencv_imgproc",
+            "opencv_core",
+        ]),
+    );
     deps.probe("pcl_common", None);
     deps.probe("pcl_filters", None);
     deps.probe("octomap", None);

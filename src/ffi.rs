@@ -70,6 +70,268 @@ mod bridge {
         occupied_max: [f64; 3],
     }
 
+    /// ORB extractor settings (see `cpp/include/rdh/orb/types.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct OrbSettings {
+        /// Total keypoint budget over all levels.
+        n_features: i32,
+        /// Scale between consecutive pyramid levels (> 1).
+        scale_factor: f64,
+        /// Pyramid levels.
+        n_levels: i32,
+        /// FAST threshold tried first in each cell.
+        ini_fast_threshold: i32,
+        /// FAST threshold for cells where the first found nothing.
+        min_fast_threshold: i32,
+        /// Edge of a FAST detection cell, level pixels.
+        cell_size: i32,
+    }
+
+    /// One ORB keypoint, in level-0 pixels.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct OrbKeypoint {
+        /// Column, level-0 pixels.
+        x: f32,
+        /// Row, level-0 pixels.
+        y: f32,
+        /// Pyramid level it was detected at.
+        level: i32,
+        /// Intensity-centroid orientation, radians in [0, 2 pi) (x right, y down).
+        angle: f32,
+        /// FAST score.
+        response: f32,
+        /// Diameter of the descriptor patch, level-0 pixels.
+        size: f32,
+    }
+
+    /// Keypoints and their 32-byte descriptors, concatenated in keypoint order.
+    struct OrbFeatures {
+        /// The keypoints, level by level.
+        keypoints: Vec<OrbKeypoint>,
+        /// 32 bytes per keypoint.
+        descriptors: Vec<u8>,
+    }
+
+    /// Brute-force Hamming matching options (see `cpp/include/rdh/orb/matcher.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct MatchOptions {
+        /// Largest accepted Hamming distance (0..=256).
+        max_distance: i32,
+        /// Ratio test: best < ratio * second best; <= 0 disables it.
+        ratio: f32,
+        /// Keep only mutual nearest neighbours.
+        cross_check: bool,
+        /// The paper's rejection: keep distance <= max(2 d_min, min_distance_floor).
+        min_distance_rejection: bool,
+        /// Floor of the 2x-minimum-distance threshold.
+        min_distance_floor: i32,
+    }
+
+    /// One descriptor match.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    struct DescriptorMatch {
+        /// Index into the query descriptors.
+        query: usize,
+        /// Index into the train descriptors.
+        train: usize,
+        /// Hamming distance.
+        distance: i32,
+    }
+
+    /// Pinhole intrinsics, pixels.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct PinholeParams {
+        /// Focal length along x.
+        fx: f64,
+        /// Focal length along y.
+        fy: f64,
+        /// Principal point x.
+        cx: f64,
+        /// Principal point y.
+        cy: f64,
+    }
+
+    /// A camera pose T_c_w (`cam_from_world`): p_c = R(angle_axis) p_w + translation.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct PoseVector {
+        /// Rotation as angle-axis, radians.
+        angle_axis: [f64; 3],
+        /// Translation, metres.
+        translation: [f64; 3],
+    }
+
+    /// One observation of a fixed world point for pose optimisation.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct PoseObservation {
+        /// The point, world frame, metres.
+        point_in_world: [f64; 3],
+        /// Observed column, pixels.
+        u: f64,
+        /// Observed row, pixels.
+        v: f64,
+        /// Whether the observation is depth-backed (uses `u_right`).
+        stereo: bool,
+        /// Virtual right coordinate u - bf / depth (may be negative).
+        u_right: f64,
+        /// Pixel noise (scale_factor^level).
+        sigma: f64,
+    }
+
+    /// Pose optimisation settings (see `cpp/include/rdh/optim/pose_optimizer.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct PoseOptimSettings {
+        /// Rounds of solve + chi-square classification.
+        rounds: i32,
+        /// Levenberg-Marquardt iterations per round.
+        iterations_per_round: i32,
+        /// Chi-square threshold of monocular observations (2 DOF).
+        chi2_mono: f64,
+        /// Chi-square threshold of depth-backed observations (3 DOF).
+        chi2_stereo: f64,
+        /// Huber loss in the first two rounds.
+        robust: bool,
+        /// Virtual stereo baseline x fx, pixels x metres.
+        bf: f64,
+    }
+
+    /// Result of pose optimisation.
+    #[derive(Clone, Debug, PartialEq)]
+    struct PoseResult {
+        /// The optimised T_c_w.
+        cam_from_world: PoseVector,
+        /// Per observation: inlier after the last round.
+        inliers: Vec<bool>,
+        /// Number of inliers.
+        n_inliers: usize,
+        /// Ceres's final cost of the last round.
+        final_cost: f64,
+        /// Sum of the inliers' chi-square values at the final pose.
+        inlier_chi2: f64,
+    }
+
+    /// AutoDiff Jacobians compared with central differences.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct JacobianCheck {
+        /// Largest absolute difference of a Jacobian entry.
+        max_abs_error: f64,
+        /// Frobenius norm of the difference over that of the AutoDiff Jacobian.
+        relative_error: f64,
+        /// Largest difference of the residuals themselves.
+        residual_difference: f64,
+        /// Residuals of the cost (2 mono, 3 stereo).
+        residuals: usize,
+    }
+
+    /// Frame-to-frame RGB-D odometry settings (see `cpp/include/rdh/tracking/rgbd_odometry.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct OdometrySettings {
+        /// Virtual stereo baseline x fx, pixels x metres.
+        bf: f64,
+        /// Smallest depth accepted as a measurement, metres.
+        min_depth: f64,
+        /// Largest depth accepted as a measurement, metres.
+        max_depth: f64,
+        /// Ratio test of the matcher.
+        match_ratio: f32,
+        /// Largest accepted Hamming distance.
+        match_max_distance: i32,
+        /// PnP RANSAC inlier threshold, pixels.
+        pnp_reprojection_px: f64,
+        /// PnP RANSAC iterations.
+        pnp_iterations: i32,
+        /// PnP RANSAC confidence.
+        pnp_confidence: f64,
+        /// Final inliers needed to call a frame tracked (and depth-backed keypoints to start).
+        min_inliers: i32,
+    }
+
+    /// What tracking one frame did.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct OdometryStep {
+        /// T_c_w after this frame (the last tracked pose when not tracked).
+        cam_from_world: PoseVector,
+        /// Whether the frame was tracked (or initialised the world).
+        tracked: bool,
+        /// Whether this frame initialised the world.
+        initialised: bool,
+        /// ORB keypoints extracted.
+        n_features: usize,
+        /// Keypoints with a valid depth.
+        n_with_depth: usize,
+        /// Matches to the reference frame.
+        n_matches: usize,
+        /// PnP RANSAC inliers (0 when PnP failed).
+        n_pnp_inliers: usize,
+        /// Inliers after pose optimisation.
+        n_inliers: usize,
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/odometry.h");
+
+        /// Frame-to-frame RGB-D visual odometry.
+        type RgbdOdometry;
+
+        /// A new odometry for a pinhole camera.
+        fn new_rgbd_odometry(
+            camera: &PinholeParams,
+            orb: &OrbSettings,
+            settings: &OdometrySettings,
+        ) -> Result<UniquePtr<RgbdOdometry>>;
+
+        /// Track one frame: grey 8-bit and depth in metres (0 = none), same size; `mask` empty
+        /// or the same size (non-zero = masked).
+        fn track(
+            self: Pin<&mut RgbdOdometry>,
+            gray: &[u8],
+            depth: &[f32],
+            width: usize,
+            height: usize,
+            mask: &[u8],
+        ) -> Result<OdometryStep>;
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/optim.h");
+
+        /// Pose-only optimisation with Huber loss and chi-square outlier rounds.
+        fn optimize_pose(
+            observations: &[PoseObservation],
+            camera: &PinholeParams,
+            initial: &PoseVector,
+            settings: &PoseOptimSettings,
+        ) -> Result<PoseResult>;
+
+        /// Derivative check of the reprojection cost of one observation at `pose`.
+        fn check_reprojection_jacobian(
+            observation: &PoseObservation,
+            camera: &PinholeParams,
+            bf: f64,
+            pose: &PoseVector,
+        ) -> Result<JacobianCheck>;
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/orb.h");
+
+        /// ORB features of a `width` x `height` row-major grey image; `mask` is empty or the
+        /// same size (non-zero = masked, no keypoint patch touches it).
+        fn extract_orb(
+            gray: &[u8],
+            width: usize,
+            height: usize,
+            mask: &[u8],
+            settings: &OrbSettings,
+        ) -> Result<OrbFeatures>;
+
+        /// Brute-force Hamming matching of two concatenated 32-byte descriptor buffers.
+        fn match_descriptors(
+            query: &[u8],
+            train: &[u8],
+            options: &MatchOptions,
+        ) -> Result<Vec<DescriptorMatch>>;
+    }
+
     unsafe extern "C++" {
         include!("rdh/ffi/dense.h");
 
@@ -118,5 +380,9 @@ mod bridge {
 // SAFETY: the C++ builder owns its octree exclusively, holds no thread-affine state and is
 // never shared: moving it to another thread is fine (it stays !Sync, so no concurrent access).
 unsafe impl Send for bridge::OctomapBuilder {}
+
+// SAFETY: the odometry owns its state (settings, pose, reference frame) exclusively, holds no
+// thread-affine state and is never shared; it stays !Sync.
+unsafe impl Send for bridge::RgbdOdometry {}
 
 pub(crate) use bridge::*;

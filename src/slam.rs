@@ -1,5 +1,10 @@
 //! Safe Rust face of the C++ backend, and the only user of the bridge in [`crate::ffi`].
 //!
+//! Tracking features: ORB extraction with a static mask and brute-force matching
+//! ([`extract_orb`], [`match_descriptors`]); pose-only optimisation on Ceres
+//! ([`optimize_pose`]); a frame-to-frame RGB-D visual odometry built from both
+//! ([`RgbdOdometry`]).
+//!
 //! Dense mapping (paper §3.2): the stitched keyframe cloud goes through a statistical outlier
 //! filter ([`statistical_outlier_filter`], the paper's k = 50, 1.0 sigma) and a voxel filter
 //! ([`voxel_filter`], 1.5 cm), then into an OctoMap ColorOcTree ([`OctomapBuilder`], 1.5 cm),
@@ -9,6 +14,20 @@
 //! are 8-bit RGB. Every fallible call returns [`SlamError`] with the C++ exception's message.
 //! Files are written atomically: C++ writes a temporary sibling, Rust syncs it and renames it onto
 //! the final name, so an interrupted run never leaves a half-written map.
+
+mod odometry;
+mod orb;
+mod pose;
+
+pub use odometry::{OdometrySettings, OdometryStep, RgbdOdometry};
+pub use orb::{
+    extract_orb, hamming, match_descriptors, DescriptorMatch, MatchOptions, OrbFeatures,
+    OrbKeypoint, OrbSettings, DESCRIPTOR_BYTES,
+};
+pub use pose::{
+    check_reprojection_jacobian, optimize_pose, JacobianCheck, Pinhole, PoseEstimate,
+    PoseObservation, PoseOptimSettings,
+};
 
 use crate::ffi;
 use rdh_core::atomic::{commit_temporary, temporary_sibling};

@@ -1,0 +1,31 @@
+// Image and mask pyramids of the ORB extractor.
+//
+// Level l is the input scaled by 1 / scale^l (cv::resize, bilinear, each level from the one
+// before, as ORB-SLAM2 does). The mask pyramid is conservative: a level pixel is masked when any
+// input pixel under its footprint is masked (area resampling, then "> 0"), and each level's mask
+// is then dilated by a disc so that "forbidden" marks every position whose patch of the given
+// radius would touch a masked pixel. Masks are CV_8U, 255 = masked, 0 = usable.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <vector>
+
+namespace rdh::orb {
+
+/// Scale of each level relative to level 0: scale_factor^l.
+std::vector<double> level_scales(double scale_factor, int n_levels);
+
+/// The grey pyramid (CV_8U). Throws std::invalid_argument for an empty or non-CV_8UC1 image.
+std::vector<cv::Mat> build_image_pyramid(const cv::Mat& gray, double scale_factor, int n_levels);
+
+/// For each pyramid level, the positions whose disc of `patch_radius` level pixels touches a
+/// masked pixel (255) or lies partly outside the image. `mask` may be empty (nothing masked);
+/// otherwise it must be CV_8UC1 of the level-0 size. `levels` gives the level sizes.
+std::vector<cv::Mat> build_forbidden_pyramid(const cv::Mat& mask, const std::vector<cv::Mat>& levels,
+                                             int patch_radius);
+
+/// Bounding box of the allowed (zero) positions of a forbidden map; empty when none is allowed.
+cv::Rect allowed_bounds(const cv::Mat& forbidden);
+
+}  // namespace rdh::orb
