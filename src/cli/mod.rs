@@ -1,6 +1,7 @@
 //! The `rdhslam` command line: one module per subcommand.
 
 pub mod eval;
+pub mod synth;
 pub mod transform;
 
 use clap::{Parser, Subcommand};
@@ -29,6 +30,10 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Move every pose of a trajectory by one rigid transform of the world frame.
     Transform(transform::TransformArgs),
+    /// Render a synthetic RDH sequence (RGB, depth, thermal with exact ground truth: poses,
+    /// person masks and geometry, registered renders) or a calibration set of the heated
+    /// hollow chessboard.
+    Synth(synth::SynthArgs),
 }
 
 /// Run the parsed command line.
@@ -36,5 +41,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Eval(args) => eval::run(&args, cli.quiet),
         Command::Transform(args) => transform::run(&args, cli.quiet),
+        Command::Synth(args) => synth::run(&args, cli.quiet),
     }
 }

@@ -1,0 +1,338 @@
+//! Camera motion: smooth paths like the TUM RGB-D benchmark's, for a handheld camera.
+//!
+//! Every path is a smooth (infinitely differentiable) function of time, so the camera pose is
+//! known exactly at every stream's own timestamp. A small handheld shake (±1.5 mm, ±0.15°, at
+//! 1.7–4.3 Hz) is added on top. Camera frame: x right, y down, z forward (optical axis).
+//!
+//! - `Xyz`: translation along the camera's right/forward/up axes (sinusoids of incommensurate
+//!   periods, amplitudes given), orientation almost constant (TUM `*_xyz`).
+//! - `Halfsphere`: the camera moves on a half sphere (radius given) in front of its base
+//!   position, always looking at a point 3 m ahead (TUM `*_halfsphere`).
+//! - `Rpy`: rotations about the three axes at an almost fixed position (TUM `*_rpy`).
+//! - `Loop`: a rounded rectangle through the room, the camera looking outwards at the walls at an
+//!   angle to the direction of travel, with a walking bob; it ends where it started, with zero
+//!   speed at both ends.
+
+use crate::rng::Rng;
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rdh_core::Pose;
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+/// The kind of motion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Motion {
+    /// Translation along (right, forward, up), amplitudes in metres.
+    Xyz {
+        /// Amplitudes, metres.
+        amplitude: [f64; 3],
+    },
+    /// On a half sphere of this radius.
+    Halfsphere {
+        /// Radius, metres.
+        radius: f64,
+    },
+    /// Rotation amplitudes (yaw, pitch, roll), radians.
+    Rpy {
+        /// Amplitudes, radians.
+        amplitude: [f64; 3],
+    },
+    /// A closed loop around the room.
+    Loop {
+        /// Centre (x, y).
+        center: [f64; 2],
+        /// Half extents (x, y) of the rounded rectangle.
+        half: [f64; 2],
+        /// Corner radius.
+        corner: f64,
+        /// Angle between the direction of travel and the view (positive = to the right).
+        outward: f64,
+    },
+}
+
+/// A camera path over a sequence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraPath {
+    /// The motion.
+    pub motion: Motion,
+    /// Base camera position.
+    pub position: Point3<f64>,
+    /// Base view direction, radians from +x.
+    pub yaw: f64,
+    /// Base pitch, radians (negative looks down).
+    pub pitch: f64,
+    /// Rate multiplier of the periodic motions.
+    pub speed: f64,
+    /// Sequence duration, seconds (the loop is traversed exactly once in it).
+    pub duration: f64,
+    /// Phases of the shake.
+    shake: [f64; 12],
+}
+
+/// The camera orientation (world_from_cam rotation) for a view direction and roll.
+pub fn look(yaw: f64, pitch: f64, roll: f64) -> UnitQuaternion<f64> {
+    let f = Vector3::new(
+        pitch.cos() * yaw.cos(),
+        pitch.cos() * yaw.sin(),
+        pitch.sin(),
+    );
+    let right = f.cross(&Vector3::z()).normalize();
+    let down = f.cross(&right);
+    let (c, s) = (roll.cos(), roll.sin());
+    let r2 = right * c + down * s;
+    let d2 = down * c - right * s;
+    let m = Matrix3::from_columns(&[r2, d2, f]);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
+}
+
+impl CameraPath {
+    /// A path; `seed` sets the shake's phases.
+    pub fn new(
+        motion: Motion,
+        position: Point3<f64>,
+        yaw: f64,
+        pitch: f64,
+        speed: f64,
+        duration: f64,
+        seed: u64,
+    ) -> Self {
+        let mut rng = Rng::new(seed, 0x200);
+        let mut shake = [0.0; 12];
+        for p in &mut shake {
+            *p = rng.range(0.0, TAU);
+        }
+        CameraPath {
+            motion,
+            position,
+            yaw,
+            pitch,
+            speed,
+            duration,
+            shake,
+        }
+    }
+
+    /// Length of the loop's rounded rectangle (0 for other motions).
+    pub fn loop_length(&self) -> f64 {
+        match self.motion {
+            Motion::Loop { half, corner, .. } => {
+                4.0 * (half[0] - corner) + 4.0 * (half[1] - corner) + TAU * corner
+            }
+            _ => 0.0,
+        }
+    }
+
+    fn shake(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let f = [1.7, 2.9, 4.3];
+        let mut pos = Vector3::zeros();
+        let mut rot = Vector3::zeros();
+        for axis in 0..3 {
+            for (k, fk) in f.iter().enumerate() {
+                let ph = self.shake[(axis * 3 + k) % 12] + 0.7 * k as f64;
+                pos[axis] += 0.0015 / 3.0 * (TAU * fk * t + ph).sin();
+                rot[axis] += (0.15f64).to_radians() / 3.0 * (TAU * fk * 1.13 * t + ph + 1.0).sin();
+            }
+        }
+        (pos, rot)
+    }
+
+    /// The camera pose (world_from_cam) at time `t` seconds from the start.
+    pub fn world_from_cam(&self, t: f64) -> Pose {
+        let tau = t * self.speed;
+        let w = |period: f64, phase: f64| (TAU * tau / period + phase).sin();
+        let horizontal = |yaw: f64| {
+            (
+                Vector3::new(yaw.sin(), -yaw.cos(), 0.0),
+                Vector3::new(yaw.cos(), yaw.sin(), 0.0),
+            )
+        };
+        let (right, fwd) = horizontal(self.yaw);
+        let up = Vector3::z();
+        let (position, rotation) = match self.motion {
+            Motion::Xyz { amplitude: a } => {
+                let p = self.position
+                    + right * (a[0] * w(9.0, 0.0))
+                    + fwd * (a[1] * w(13.0, 1.0))
+                    + up * (a[2] * w(7.0, 2.0));
+                let q = look(
+                    self.yaw + 0.04 * w(17.0, 0.5),
+                    self.pitch + 0.03 * w(11.0, 1.5),
+                    0.02 * w(15.0, 0.2),
+                );
+                (p, q)
+            }
+            Motion::Halfsphere { radius: r } => {
+                let theta = 0.9 * w(16.0, 0.0);
+                let phi = 0.5 * w(12.0, 0.5);
+                let centre = self.position + fwd * r;
+                let p = centre - fwd * (r * phi.cos() * theta.cos())
+                    + right * (r * phi.cos() * theta.sin())
+                    + up * (r * phi.sin());
+                let target = self.position
+                    + Vector3::new(
+                        self.pitch.cos() * self.yaw.cos(),
+                        self.pitch.cos() * self.yaw.sin(),
+                        self.pitch.sin(),
+                    ) * 3.0;
+                let v = target - p;
+                let q = look(v.y.atan2(v.x), (v.z / v.norm()).asin(), 0.05 * w(14.0, 0.3));
+                (p, q)
+            }
+            Motion::Rpy { amplitude: a } => {
+                let p = self.position + right * (0.02 * w(10.0, 0.0)) + up * (0.015 * w(8.0, 1.0));
+                let q = look(
+                    self.yaw + a[0] * w(14.0, 0.0),
+                    self.pitch + a[1] * w(9.0, 1.0),
+                    a[2] * w(11.0, 2.0),
+                );
+                (p, q)
+            }
+            Motion::Loop {
+                center,
+                half,
+                corner,
+                outward,
+            } => {
+                let length = self.loop_length();
+                let x = (t / self.duration).clamp(0.0, 1.0);
+                let s = length * (x - (TAU * x).sin() / TAU);
+                let (xy, heading) = rounded_rect(center, half, corner, s);
+                let speed = length / self.duration * (1.0 - (TAU * x).cos());
+                // Walking bob at 1.8 steps per second, scaled by the speed.
+                let bob = 0.006 * (speed / 0.6).min(1.0) * (TAU * 1.8 * t).sin();
+                let p = Point3::new(xy[0], xy[1], self.position.z + bob);
+                let q = look(heading - outward, self.pitch, 0.015 * (TAU * 0.9 * t).sin());
+                (p, q)
+            }
+        };
+        let (dp, dr) = self.shake(t);
+        Isometry3::from_parts(
+            Translation3::from(position.coords + dp),
+            rotation * UnitQuaternion::from_scaled_axis(dr),
+        )
+    }
+}
+
+/// Position and heading at arc length `s` of a rounded rectangle, counter-clockwise from the
+/// middle of its bottom (south) side.
+fn rounded_rect(c: [f64; 2], half: [f64; 2], r: f64, s: f64) -> ([f64; 2], f64) {
+    let (a, b) = (half[0] - r, half[1] - r);
+    // Segments: (length, kind); straight segments have start point and heading; arcs have a
+    // centre and start angle.
+    let corners = [
+        ([c[0] + a, c[1] - b], -FRAC_PI_2),
+        ([c[0] + a, c[1] + b], 0.0),
+        ([c[0] - a, c[1] + b], FRAC_PI_2),
+        ([c[0] - a, c[1] - b], PI),
+    ];
+    let straights = [
+        ([c[0], c[1] - half[1]], 0.0, a),
+        ([c[0] + half[0], c[1] - b], FRAC_PI_2, 2.0 * b),
+        ([c[0] + a, c[1] + half[1]], PI, 2.0 * a),
+        ([c[0] - half[0], c[1] + b], -FRAC_PI_2, 2.0 * b),
+        ([c[0] - a, c[1] - half[1]], 0.0, a),
+    ];
+    let arc = FRAC_PI_2 * r;
+    let mut s = s.max(0.0);
+    for k in 0..5 {
+        let (start, heading, len) = straights[k];
+        if s <= len || k == 4 {
+            let s = s.min(len);
+            return (
+                [start[0] + heading.cos() * s, start[1] + heading.sin() * s],
+                heading,
+            );
+        }
+        s -= len;
+        let (centre, angle0) = corners[k];
+        if s <= arc {
+            let angle = angle0 + s / r;
+            return (
+                [centre[0] + r * angle.cos(), centre[1] + r * angle.sin()],
+                angle + FRAC_PI_2,
+            );
+        }
+        s -= arc;
+    }
+    (straights[0].0, 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn max_rates(path: &CameraPath, duration: f64) -> (f64, f64) {
+        let dt = 1.0 / 30.0;
+        let (mut v, mut w) = (0.0f64, 0.0f64);
+        let mut last = path.world_from_cam(0.0);
+        for i in 1..(duration / dt) as usize {
+            let cur = path.world_from_cam(i as f64 * dt);
+            v = v.max((cur.translation.vector - last.translation.vector).norm() / dt);
+            w = w.max(cur.rotation.angle_to(&last.rotation) / dt);
+            last = cur;
+        }
+        (v, w)
+    }
+
+    #[test]
+    fn look_builds_a_camera_frame() {
+        let q = look(FRAC_PI_2, 0.0, 0.0);
+        let f = q * Vector3::z();
+        let down = q * Vector3::y();
+        assert!((f - Vector3::y()).norm() < 1e-12);
+        assert!((down + Vector3::z()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn loop_closes_and_is_long() {
+        let motion = Motion::Loop {
+            center: [5.0, 4.0],
+            half: [3.4, 2.4],
+            corner: 1.0,
+            outward: 0.9,
+        };
+        let path = CameraPath::new(motion, Point3::new(0.0, 0.0, 1.4), 0.0, -0.2, 1.0, 40.0, 1);
+        assert!(path.loop_length() >= 20.0, "{}", path.loop_length());
+        let a = path.world_from_cam(0.0);
+        let b = path.world_from_cam(40.0);
+        assert!((a.translation.vector - b.translation.vector).norm() < 0.02);
+        // The travelled path is the loop's length.
+        let mut len = 0.0;
+        let mut last = a;
+        for i in 1..=4000 {
+            let cur = path.world_from_cam(i as f64 * 0.01);
+            len += (cur.translation.vector - last.translation.vector)
+                .xy()
+                .norm();
+            last = cur;
+        }
+        assert!((len - path.loop_length()).abs() < 0.3, "{len}");
+        let (v, w) = max_rates(&path, 40.0);
+        assert!(v < 1.3 && w < 1.6, "speed {v} m/s, turn {w} rad/s");
+    }
+
+    #[test]
+    fn handheld_motions_are_smooth_and_moderate() {
+        for motion in [
+            Motion::Xyz {
+                amplitude: [0.35, 0.25, 0.15],
+            },
+            Motion::Halfsphere { radius: 0.45 },
+            Motion::Rpy {
+                amplitude: [0.45, 0.2, 0.25],
+            },
+        ] {
+            let path = CameraPath::new(
+                motion,
+                Point3::new(4.0, 1.8, 1.4),
+                FRAC_PI_2,
+                -0.2,
+                1.0,
+                20.0,
+                2,
+            );
+            let (v, w) = max_rates(&path, 20.0);
+            assert!(v > 0.02 && v < 0.6, "{motion:?}: {v} m/s");
+            assert!(w < 0.8, "{motion:?}: {w} rad/s");
+        }
+    }
+}
