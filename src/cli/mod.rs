@@ -1,5 +1,6 @@
 //! The `rdhslam` command line: one module per subcommand.
 
+pub mod calibrate;
 pub mod eval;
 pub mod synth;
 pub mod transform;
@@ -34,6 +35,10 @@ pub enum Command {
     /// person masks and geometry, registered renders) or a calibration set of the heated
     /// hollow chessboard.
     Synth(synth::SynthArgs),
+    /// Calibrate the rig from chessboard views: intrinsics of the IR (= depth), RGB and thermal
+    /// cameras, extrinsics depth->RGB and depth->thermal; writes calibration.yaml and a report.
+    /// Also calibrates a stereo pair or any named cameras.
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// Run the parsed command line.
@@ -42,5 +47,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(&args, cli.quiet),
         Command::Transform(args) => transform::run(&args, cli.quiet),
         Command::Synth(args) => synth::run(&args, cli.quiet),
+        Command::Calibrate(args) => calibrate::run(&args, cli.quiet),
     }
 }
