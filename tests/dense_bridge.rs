@@ -4,7 +4,9 @@
 //! All clouds are synthetic and deterministic (a fixed-seed SplitMix64 generator), so every
 //! count asserted here is reproducible.
 
+mod common;
 use anyhow::{bail, ensure, Result};
+use common::Rng;
 use rdhslam::slam::{
     read_octomap_info, statistical_outlier_filter, voxel_filter, ColoredCloud, OctomapBuilder,
     OctomapInfo, SlamError, VoxelState,
@@ -14,25 +16,6 @@ use std::path::Path;
 
 /// The paper's map resolution (voxel filter and OctoMap), metres.
 const RES: f64 = 0.015;
-
-/// SplitMix64: a tiny deterministic generator, enough for synthetic clouds.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [lo, hi).
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let unit = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * unit
-    }
-}
 
 /// The message of an expected error.
 fn error_of<T: std::fmt::Debug>(result: Result<T, SlamError>) -> Result<String> {

@@ -6,6 +6,8 @@
 //! every count asserted here is reproducible.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+use common::Rng;
 use nalgebra::{Point3, Vector3};
 use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::sequence::{read_depth_png, read_rgb};
@@ -18,23 +20,6 @@ use std::time::Instant;
 
 const W: usize = 640;
 const H: usize = 480;
-
-/// SplitMix64: a tiny deterministic generator.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
 
 /// A `w` x `h` grey image of random overlapping rectangles (4..80 px) with +-4 grey noise.
 fn rectangles(w: usize, h: usize, seed: u64) -> Vec<u8> {

@@ -6,6 +6,8 @@
 //! asserted here is reproducible.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+use common::Rng;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rdhslam::slam::{
     check_reprojection_jacobian, optimize_pose, Pinhole, PoseObservation, PoseOptimSettings,
@@ -19,28 +21,6 @@ const CAM: Pinhole = Pinhole {
 };
 /// Virtual stereo baseline x fx: a Kinect-like 8 cm baseline.
 const BF: f64 = 0.08 * 585.0;
-
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let unit = ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
-        lo + (hi - lo) * unit
-    }
-
-    fn gaussian(&mut self) -> f64 {
-        let r = (-2.0 * self.uniform(0.0, 1.0).ln()).sqrt();
-        r * (std::f64::consts::TAU * self.uniform(0.0, 1.0)).cos()
-    }
-}
 
 fn pose(axis_angle: [f64; 3], t: [f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(

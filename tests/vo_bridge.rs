@@ -3,6 +3,8 @@
 //! frames evaluated with SE(3)-aligned ATE against their ground truth.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+use common::Rng;
 use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::tum::{read_tum, write_tum};
 use rdhslam::core::{Sequence, SequenceOptions, StampedPose, Trajectory};
@@ -18,22 +20,6 @@ const CAM: Pinhole = Pinhole {
 };
 const W: usize = 640;
 const H: usize = 480;
-
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
 
 /// A `w` x `h` texture of random rectangles with +-4 grey noise.
 fn texture(w: usize, h: usize, seed: u64) -> Vec<u8> {
