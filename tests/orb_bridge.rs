@@ -7,7 +7,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
-use common::Rng;
+use common::{to_gray, Rng};
 use nalgebra::{Point3, Vector3};
 use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::sequence::{read_depth_png, read_rgb};
@@ -346,13 +346,6 @@ fn matcher_finds_a_shift_and_its_filters_only_remove_matches() {
 }
 
 // ---- real data ------------------------------------------------------------------------------
-
-/// The grey image of an RGB buffer (ITU-R BT.601 luma, rounded).
-fn to_gray(rgb: &[u8]) -> Vec<u8> {
-    rgb.chunks_exact(3)
-        .map(|p| ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8)
-        .collect()
-}
 
 #[test]
 #[ignore = "needs real data in ../shared/data or $RDH_DATA_DIR"]

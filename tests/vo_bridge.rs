@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
-use common::Rng;
+use common::{to_gray, Rng};
 use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::tum::{read_tum, write_tum};
 use rdhslam::core::{Sequence, SequenceOptions, StampedPose, Trajectory};
@@ -119,13 +119,6 @@ fn wrong_sizes_and_bad_settings_are_errors() {
     };
     let e = RgbdOdometry::new(&CAM, &OrbSettings::default(), &bad).unwrap_err();
     assert!(e.to_string().contains("min_inliers"), "{e}");
-}
-
-/// The grey image of an RGB buffer (ITU-R BT.601 luma, rounded).
-fn to_gray(rgb: &[u8]) -> Vec<u8> {
-    rgb.chunks_exact(3)
-        .map(|p| ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8)
-        .collect()
 }
 
 #[test]

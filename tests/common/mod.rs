@@ -33,3 +33,10 @@ impl Rng {
         r * (std::f64::consts::TAU * self.uniform(0.0, 1.0)).cos()
     }
 }
+
+/// The grey image of an RGB buffer (ITU-R BT.601 luma, rounded).
+pub fn to_gray(rgb: &[u8]) -> Vec<u8> {
+    rgb.chunks_exact(3)
+        .map(|p| ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8)
+        .collect()
+}

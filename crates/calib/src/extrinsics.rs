@@ -126,14 +126,7 @@ pub fn combine_robust(pair: &str, per_view: &[Pose]) -> Result<Combined> {
     let mut translation = Vector3::new(component(0), component(1), component(2));
     let mut inlier = vec![true; n];
     for _ in 0..10 {
-        let rot_res: Vec<f64> = per_view
-            .iter()
-            .map(|p| p.rotation.angle_to(&rotation).to_degrees())
-            .collect();
-        let trans_res: Vec<f64> = per_view
-            .iter()
-            .map(|p| (p.translation.vector - translation).norm())
-            .collect();
+        let (rot_res, trans_res) = residuals(per_view, &rotation, &translation);
         let rot_thr =
             (OUTLIER_FACTOR * median(&rot_res)).clamp(ROTATION_FLOOR_DEG, ROTATION_CAP_DEG);
         let trans_thr =
@@ -165,14 +158,7 @@ pub fn combine_robust(pair: &str, per_view: &[Pose]) -> Result<Combined> {
             break;
         }
     }
-    let rot_res: Vec<f64> = per_view
-        .iter()
-        .map(|p| p.rotation.angle_to(&rotation).to_degrees())
-        .collect();
-    let trans_res: Vec<f64> = per_view
-        .iter()
-        .map(|p| (p.translation.vector - translation).norm())
-        .collect();
+    let (rot_res, trans_res) = residuals(per_view, &rotation, &translation);
     let kept = inlier.iter().filter(|k| **k).count();
     if 2 * kept <= n && n > 1 {
         return Err(CalibError::InconsistentExtrinsics {
@@ -190,6 +176,23 @@ pub fn combine_robust(pair: &str, per_view: &[Pose]) -> Result<Combined> {
         rotation_residual_deg: rot_res,
         translation_residual_m: trans_res,
     })
+}
+
+/// Each view's rotation residual (degrees) and translation residual (metres) to an estimate.
+fn residuals(
+    per_view: &[Pose],
+    rotation: &UnitQuaternion<f64>,
+    translation: &Vector3<f64>,
+) -> (Vec<f64>, Vec<f64>) {
+    per_view
+        .iter()
+        .map(|p| {
+            (
+                p.rotation.angle_to(rotation).to_degrees(),
+                (p.translation.vector - translation).norm(),
+            )
+        })
+        .unzip()
 }
 
 /// Two rotations agree for [`resolve_flips`] when they are this close, degrees.
