@@ -266,6 +266,142 @@ mod bridge {
         n_inliers: usize,
     }
 
+    /// SLAM core settings (see `cpp/include/rdh/slam/settings.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct SlamSettings {
+        /// The undistorted SLAM camera.
+        camera: PinholeParams,
+        /// Image width, pixels.
+        width: i32,
+        /// Image height, pixels.
+        height: i32,
+        /// Virtual stereo baseline x fx, pixels x metres.
+        bf: f64,
+        /// Smallest depth accepted as a measurement, metres.
+        min_depth: f64,
+        /// Largest depth accepted as a measurement, metres.
+        max_depth: f64,
+        /// Points nearer than this are close (ORB-SLAM2's ThDepth x baseline), metres.
+        close_depth: f64,
+        /// ORB extractor.
+        orb: OrbSettings,
+        /// Depth-backed keypoints needed to initialise.
+        min_init_points: i32,
+        /// A keyframe is due after at most this many frames.
+        max_frames_between_keyframes: i32,
+        /// ... and not before this many.
+        min_frames_between_keyframes: i32,
+        /// Ratio test of reference-keyframe brute-force matching.
+        brute_force_ratio: f32,
+        /// The paper's rejection of matches beyond twice the minimum distance.
+        min_distance_rejection: bool,
+        /// Local bundle adjustment on.
+        local_bundle_adjustment: bool,
+        /// Keyframe culling on.
+        keyframe_culling: bool,
+        /// Synchronous, repeatable mode.
+        deterministic: bool,
+    }
+
+    /// What tracking one frame did (see `cpp/include/rdh/tracking/tracker.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct SlamFrameStats {
+        /// 0 not initialised, 1 OK, 2 lost.
+        state: i32,
+        /// A keyframe was made from this frame.
+        keyframe: bool,
+        /// Initial tracking used: 0 none, 1 motion model, 2 reference keyframe, 3 initialisation.
+        method: i32,
+        /// ORB keypoints.
+        n_features: i32,
+        /// Keypoints with depth.
+        n_with_depth: i32,
+        /// Matches of the initial tracking.
+        n_initial_matches: i32,
+        /// Matches added by local-map tracking.
+        n_local_matches: i32,
+        /// Final pose inliers.
+        n_inliers: i32,
+        /// Keyframes in the map.
+        n_keyframes: i32,
+        /// Map points.
+        n_map_points: i32,
+        /// ORB extraction, ms.
+        ms_extract: f64,
+        /// Motion-model / reference-keyframe tracking, ms.
+        ms_initial: f64,
+        /// Local-map tracking, ms.
+        ms_local_map: f64,
+        /// Keyframe decision and creation, ms.
+        ms_keyframe: f64,
+        /// Local mapping (synchronous), ms.
+        ms_mapping: f64,
+        /// Whole call, ms.
+        ms_total: f64,
+    }
+
+    /// One pose of a trajectory.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct SlamPose {
+        /// Seconds.
+        timestamp: f64,
+        /// Whether the frame was tracked (the pose is meaningless otherwise).
+        tracked: bool,
+        /// T_c_w.
+        cam_from_world: PoseVector,
+    }
+
+    /// Counters of local mapping.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct MappingCounters {
+        /// Keyframes processed.
+        keyframes_processed: i64,
+        /// Recent points culled.
+        points_culled: i64,
+        /// Points fused with neighbours.
+        points_fused: i64,
+        /// Keyframes culled as redundant.
+        keyframes_culled: i64,
+        /// Local bundle adjustments solved.
+        bundle_adjustments: i64,
+        /// Local bundle adjustments Ceres could not solve (the map was kept as it was).
+        bundle_adjustment_failures: i64,
+        /// Observations dropped as BA outliers.
+        ba_outliers_removed: i64,
+        /// Time in local BA, ms.
+        ms_bundle_adjustment: f64,
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/system.h");
+
+        /// The SLAM core: map, tracker, local mapping.
+        type SlamSystem;
+
+        /// A new system; Err for bad settings.
+        fn new_slam_system(settings: &SlamSettings) -> Result<UniquePtr<SlamSystem>>;
+
+        /// Track one frame: grey 8-bit and depth in metres (0 = none) of the settings' size,
+        /// `mask` empty or the same size (non-zero = no features).
+        fn track(
+            self: Pin<&mut SlamSystem>,
+            gray: &[u8],
+            depth: &[f32],
+            mask: &[u8],
+            timestamp: f64,
+        ) -> Result<SlamFrameStats>;
+
+        /// Wait for local mapping to process every queued keyframe (threaded mode); Err when
+        /// it failed.
+        fn finish(self: Pin<&mut SlamSystem>) -> Result<()>;
+        /// Every frame with its latest pose.
+        fn camera_trajectory(self: &SlamSystem) -> Vec<SlamPose>;
+        /// The keyframes in the map with their optimised poses.
+        fn keyframe_trajectory(self: &SlamSystem) -> Vec<SlamPose>;
+        /// Local mapping counters.
+        fn mapping_counters(self: &SlamSystem) -> MappingCounters;
+    }
+
     unsafe extern "C++" {
         include!("rdh/ffi/odometry.h");
 
@@ -309,6 +445,101 @@ mod bridge {
             bf: f64,
             pose: &PoseVector,
         ) -> Result<JacobianCheck>;
+    }
+
+    /// A camera pose of bundle adjustment.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct BaPose {
+        /// T_c_w.
+        cam_from_world: PoseVector,
+        /// Held constant.
+        fixed: bool,
+    }
+
+    /// One observation of point `point` by pose `pose` (indices into the BA inputs).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct BaObservation {
+        /// Index of the observing pose.
+        pose: usize,
+        /// Index of the observed point.
+        point: usize,
+        /// Observed column, pixels.
+        u: f64,
+        /// Observed row, pixels.
+        v: f64,
+        /// Whether the observation is depth-backed (uses `u_right`).
+        stereo: bool,
+        /// Virtual right coordinate u - bf / depth (may be negative).
+        u_right: f64,
+        /// Pixel noise (scale_factor^level).
+        sigma: f64,
+    }
+
+    /// Bundle adjustment settings (see `cpp/include/rdh/optim/bundle_adjustment.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct BaSettings {
+        /// Levenberg-Marquardt iterations of the robust first solve.
+        iterations_first: i32,
+        /// Iterations of the second solve (outliers removed, no robust loss).
+        iterations_second: i32,
+        /// Skip the second solve.
+        single_round: bool,
+        /// Chi-square threshold of monocular observations (2 DOF).
+        chi2_mono: f64,
+        /// Chi-square threshold of depth-backed observations (3 DOF).
+        chi2_stereo: f64,
+        /// Virtual stereo baseline x fx, pixels x metres.
+        bf: f64,
+        /// One thread, bit-for-bit repeatable.
+        deterministic: bool,
+    }
+
+    /// Result of bundle adjustment, in input order.
+    #[derive(Clone, Debug, PartialEq)]
+    struct BaResult {
+        /// The adjusted T_c_w of every pose (fixed ones unchanged).
+        cam_from_world: Vec<PoseVector>,
+        /// The adjusted points, world frame, metres.
+        points_in_world: Vec<Vec3>,
+        /// Per observation: inlier by chi-square at the final estimate.
+        inliers: Vec<bool>,
+        /// Number of inliers.
+        n_inliers: usize,
+        /// Ceres's initial cost of the last solve.
+        initial_cost: f64,
+        /// Ceres's final cost of the last solve.
+        final_cost: f64,
+    }
+
+    /// Derivative check of a two-block (pose, point) BA cost.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct BaJacobianCheck {
+        /// The 6-column pose block.
+        pose: JacobianCheck,
+        /// The 3-column point block.
+        point: JacobianCheck,
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/ba.h");
+
+        /// Bundle adjustment of poses and points (Huber solve, outlier removal, plain solve).
+        fn bundle_adjust(
+            poses: &[BaPose],
+            points_in_world: &[Vec3],
+            observations: &[BaObservation],
+            camera: &PinholeParams,
+            settings: &BaSettings,
+        ) -> Result<BaResult>;
+
+        /// Derivative check of the BA cost of `observation` (its point is the point block) at
+        /// `pose`, both blocks.
+        fn check_ba_jacobian(
+            observation: &PoseObservation,
+            camera: &PinholeParams,
+            bf: f64,
+            pose: &PoseVector,
+        ) -> Result<BaJacobianCheck>;
     }
 
     unsafe extern "C++" {
@@ -384,5 +615,10 @@ unsafe impl Send for bridge::OctomapBuilder {}
 // SAFETY: the odometry owns its state (settings, pose, reference frame) exclusively, holds no
 // thread-affine state and is never shared; it stays !Sync.
 unsafe impl Send for bridge::RgbdOdometry {}
+
+// SAFETY: the system owns its map, tracker and local mapping exclusively; its mapping thread
+// (threaded mode) only touches the system's own state under its private mutexes, and is joined
+// on drop. Nothing is thread-affine, so moving the handle is fine; it stays !Sync.
+unsafe impl Send for bridge::SlamSystem {}
 
 pub(crate) use bridge::*;

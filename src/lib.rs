@@ -1,11 +1,15 @@
 //! rdhslam: visual SLAM for indoor scenes with moving people, from RGB-D plus thermal.
 //!
 //! The root package is the facade: it re-exports the stage crates, owns the one `cxx` bridge to
-//! the C++ backend ([`ffi`], used only by its safe wrapper [`slam`]) and the plots.
+//! the C++ backend ([`ffi`], used only by its safe wrapper [`slam`]), the pipeline that ties the
+//! stages together ([`pipeline`]) and the plots.
 
 pub use rdh_core as core;
 pub use rdh_eval as eval;
+pub use rdh_mask as mask;
+pub use rdh_register as register;
 
 pub mod ffi;
+pub mod pipeline;
 pub mod plot;
 pub mod slam;

@@ -4,6 +4,7 @@
 //! ([`extract_orb`], [`match_descriptors`]); pose-only optimisation on Ceres
 //! ([`optimize_pose`]); a frame-to-frame RGB-D visual odometry built from both
 //! ([`RgbdOdometry`]).
+//! Bundle adjustment of poses and points with outlier rounds ([`bundle_adjust`]).
 //!
 //! Dense mapping (paper §3.2): the stitched keyframe cloud goes through a statistical outlier
 //! filter ([`statistical_outlier_filter`], the paper's k = 50, 1.0 sigma) and a voxel filter
@@ -15,10 +16,15 @@
 //! Files are written atomically: C++ writes a temporary sibling, Rust syncs it and renames it onto
 //! the final name, so an interrupted run never leaves a half-written map.
 
+mod ba;
 mod odometry;
 mod orb;
 mod pose;
+mod system;
 
+pub use ba::{
+    bundle_adjust, check_ba_jacobian, BaJacobianCheck, BaObservation, BaPose, BaResult, BaSettings,
+};
 pub use odometry::{OdometrySettings, OdometryStep, RgbdOdometry};
 pub use orb::{
     extract_orb, hamming, match_descriptors, DescriptorMatch, MatchOptions, OrbFeatures,
@@ -27,6 +33,9 @@ pub use orb::{
 pub use pose::{
     check_reprojection_jacobian, optimize_pose, JacobianCheck, Pinhole, PoseEstimate,
     PoseObservation, PoseOptimSettings,
+};
+pub use system::{
+    FrameStats, MappingStats, SlamSettings, SlamSystem, TrackingMethod, TrackingState,
 };
 
 use crate::ffi;

@@ -2,6 +2,9 @@
 
 pub mod calibrate;
 pub mod eval;
+pub mod mask;
+pub mod register;
+pub mod run;
 pub mod synth;
 pub mod transform;
 
@@ -39,6 +42,16 @@ pub enum Command {
     /// cameras, extrinsics depth->RGB and depth->thermal; writes calibration.yaml and a report.
     /// Also calibrates a stereo pair or any named cameras.
     Calibrate(calibrate::CalibrateArgs),
+    /// Run the full pipeline on a sequence: registration, thermal person masks, tracking and
+    /// local mapping on static features; writes CameraTrajectory.txt, KeyFrameTrajectory.txt
+    /// and run.json.
+    Run(run::RunArgs),
+    /// Register each frame's RGB and thermal images into the depth camera's frame (RDH frames:
+    /// registered colour, thermal, validity masks, depth).
+    Register(register::RegisterArgs),
+    /// Find the people in each frame's thermal image: person / static / unknown masks in the
+    /// depth frame and overlay PNGs.
+    Mask(mask::MaskArgs),
 }
 
 /// Run the parsed command line.
@@ -48,5 +61,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Transform(args) => transform::run(&args, cli.quiet),
         Command::Synth(args) => synth::run(&args, cli.quiet),
         Command::Calibrate(args) => calibrate::run(&args, cli.quiet),
+        Command::Register(args) => register::run(&args, cli.quiet),
+        Command::Mask(args) => mask::run(&args, cli.quiet),
+        Command::Run(args) => run::run(&args, cli.quiet),
     }
 }

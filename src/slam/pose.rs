@@ -111,7 +111,7 @@ pub struct PoseEstimate {
     pub inlier_chi2: f64,
 }
 
-fn to_vector(pose: &Isometry3<f64>) -> ffi::PoseVector {
+pub(super) fn to_vector(pose: &Isometry3<f64>) -> ffi::PoseVector {
     let aa = pose.rotation.scaled_axis();
     let t = pose.translation.vector;
     ffi::PoseVector {
@@ -120,7 +120,7 @@ fn to_vector(pose: &Isometry3<f64>) -> ffi::PoseVector {
     }
 }
 
-fn from_vector(p: &ffi::PoseVector) -> Isometry3<f64> {
+pub(super) fn from_vector(p: &ffi::PoseVector) -> Isometry3<f64> {
     let [ax, ay, az] = p.angle_axis;
     let [tx, ty, tz] = p.translation;
     Isometry3::from_parts(

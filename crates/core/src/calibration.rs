@@ -24,9 +24,10 @@
 use crate::atomic::write_atomic;
 use crate::camera::{Distortion, PinholeCamera};
 use crate::error::{CoreError, Result};
+use crate::fs_yaml::{mode, Reader};
 use crate::pose::Pose;
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use opencv::core::{FileNode, FileStorage, FileStorage_Mode, Mat};
+use opencv::core::{FileStorage, FileStorage_Mode, Mat};
 use opencv::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -115,100 +116,7 @@ pub fn nearest_rotation(m: &Matrix3<f64>) -> Option<Rotation3<f64>> {
     Some(Rotation3::from_matrix_unchecked(r))
 }
 
-fn mode(flags: &[FileStorage_Mode]) -> i32 {
-    flags.iter().fold(0, |acc, f| acc | *f as i32)
-}
-
-struct Reader<'a> {
-    fs: FileStorage,
-    path: &'a Path,
-}
-
 impl Reader<'_> {
-    fn node(&self, key: &str) -> Result<Option<FileNode>> {
-        let node = self.fs.get(key)?;
-        Ok(if node.empty()? || node.is_none()? {
-            None
-        } else {
-            Some(node)
-        })
-    }
-
-    fn has(&self, key: &str) -> Result<bool> {
-        Ok(self.node(key)?.is_some())
-    }
-
-    fn required(&self, key: &str) -> Result<FileNode> {
-        self.node(key)?.ok_or_else(|| CoreError::MissingKey {
-            path: self.path.to_path_buf(),
-            key: key.to_string(),
-        })
-    }
-
-    fn bad(&self, key: &str, message: impl Into<String>) -> CoreError {
-        CoreError::BadValue {
-            path: self.path.to_path_buf(),
-            key: key.to_string(),
-            message: message.into(),
-        }
-    }
-
-    fn real(&self, key: &str) -> Result<f64> {
-        let node = self.required(key)?;
-        if !(node.is_real()? || node.is_int()?) {
-            return Err(self.bad(key, "expected a number"));
-        }
-        let v = node.to_f64()?;
-        if !v.is_finite() {
-            return Err(self.bad(key, "not finite"));
-        }
-        Ok(v)
-    }
-
-    fn size(&self, key: &str) -> Result<usize> {
-        let node = self.required(key)?;
-        if !node.is_int()? {
-            return Err(self.bad(key, "expected an integer"));
-        }
-        let v = node.to_i32()?;
-        usize::try_from(v)
-            .ok()
-            .filter(|v| *v > 0)
-            .ok_or_else(|| self.bad(key, format!("expected a positive size, got {v}")))
-    }
-
-    fn text(&self, key: &str) -> Result<String> {
-        let node = self.required(key)?;
-        if !node.is_string()? {
-            return Err(self.bad(key, "expected a string"));
-        }
-        Ok(node.to_string()?)
-    }
-
-    fn matrix(&self, key: &str, rows: usize, cols: usize) -> Result<Vec<f64>> {
-        let node = self.required(key)?;
-        let mat = node
-            .mat()
-            .map_err(|_| self.bad(key, "expected an opencv-matrix"))?;
-        if mat.total() != rows * cols {
-            return Err(self.bad(
-                key,
-                format!(
-                    "expected {rows}x{cols} values, found {}x{}",
-                    mat.rows(),
-                    mat.cols()
-                ),
-            ));
-        }
-        let mut as_f64 = Mat::default();
-        mat.convert_to_def(&mut as_f64, opencv::core::CV_64F)?;
-        let values = as_f64.reshape(1, 1)?.data_typed::<f64>()?.to_vec();
-        if values.iter().any(|v| !v.is_finite()) {
-            return Err(self.bad(key, "contains a non-finite value"));
-        }
-        Ok(values)
-    }
-
     fn camera(&self, prefix: &str) -> Result<PinholeCamera> {
         let width = self.size(&format!("{prefix}_width"))?;
         let height = self.size(&format!("{prefix}_height"))?;

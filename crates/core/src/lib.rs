@@ -15,6 +15,7 @@ pub mod calibration;
 pub mod camera;
 pub mod error;
 pub mod frame;
+pub mod fs_yaml;
 pub mod image;
 pub mod pose;
 pub mod real_data;

@@ -24,4 +24,19 @@ JacobianComparison compare_jacobians(const ceres::CostFunction& analytic,
                                      const ceres::CostFunction& numeric,
                                      const std::vector<double>& params);
 
+/// Comparison of a cost with several parameter blocks: one entry per block (each block's
+/// Jacobian compared on its own, so a small block is not drowned by a large one) and all blocks
+/// together.
+struct MultiBlockJacobianComparison {
+  std::vector<JacobianComparison> blocks;
+  JacobianComparison overall;
+};
+
+/// Evaluate both cost functions at the parameter blocks `params` (one vector per block, sizes as
+/// the costs declare) and compare every block's Jacobian. Throws std::runtime_error when either
+/// evaluation fails or the shapes differ.
+MultiBlockJacobianComparison compare_block_jacobians(
+    const ceres::CostFunction& analytic, const ceres::CostFunction& numeric,
+    const std::vector<std::vector<double>>& params);
+
 }  // namespace rdh::optim

@@ -1,0 +1,28 @@
+%YAML:1.0
+---
+# Virtual stereo baseline x fx (pixels x metres) of ORB-SLAM2's RGB-D model; 0 = 0.08 m x fx.
+Camera.bf: 0.000000
+# Points nearer than ThDepth baselines are close (new keyframe points, keyframe decision).
+ThDepth: 40.000000
+# A keyframe is made at least every Camera.fps frames while tracking needs one.
+Camera.fps: 30
+# ORB extractor: features per frame, pyramid scale and levels, FAST thresholds, cell edge (px).
+ORBextractor.nFeatures: 1000
+ORBextractor.scaleFactor: 1.200000
+ORBextractor.nLevels: 8
+ORBextractor.iniThFAST: 20
+ORBextractor.minThFAST: 7
+ORBextractor.cellSize: 30
+# Depth accepted as a measurement, metres.
+Depth.min: 0.100000
+Depth.max: 8.000000
+# Depth-backed keypoints the first keyframe needs.
+Tracking.minInitPoints: 500
+# Reference-keyframe matching: ratio test, and the paper's 2x-minimum-distance rejection (0/1).
+Tracking.bruteForceRatio: 0.750000
+Tracking.minDistanceRejection: 0
+# Local mapping stages (0/1).
+LocalMapping.bundleAdjustment: 1
+LocalMapping.keyframeCulling: 1
+# Pixels the thermal camera does not see: static (use them) or exclude (no features).
+Mask.unknown: "static"

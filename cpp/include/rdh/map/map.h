@@ -1,0 +1,144 @@
+// The sparse map (ORB-SLAM2's design, our code): keyframes with their features and pose, map
+// points with their observations, the covisibility graph (an edge between two keyframes that
+// see at least `kCovisibilityMin` common points, weighted by that count) and the spanning tree
+// (each keyframe's parent is its strongest covisible keyframe when it joined).
+//
+// Objects are addressed by id and stored in ordered maps, so every iteration is in id order and
+// a run is repeatable. A culled keyframe stays in the map marked bad, with its pose relative to
+// its parent frozen, so frames tracked against it still have a pose. A bad point is erased.
+#pragma once
+
+#include "rdh/map/features.h"
+#include "rdh/map/se3.h"
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <set>
+#include <vector>
+
+namespace rdh::map {
+
+using Id = long;
+constexpr Id kNone = -1;
+
+/// Edges with fewer shared points are not covisibility edges.
+constexpr int kCovisibilityMin = 15;
+
+/// A keyframe.
+struct KeyFrame {
+  Id id = kNone;
+  /// Index of the tracked frame it was made from.
+  long frame_index = 0;
+  double timestamp = 0.0;
+  Isometry cam_from_world = Isometry::Identity();
+  FrameFeatures features;
+  /// Map point of each keypoint, kNone when none.
+  std::vector<Id> points;
+  /// Covisible keyframe -> shared points (edges of weight >= kCovisibilityMin, or the single
+  /// strongest when none reaches it).
+  std::map<Id, int> connections;
+  /// Covisible keyframes by decreasing weight (ties by id).
+  std::vector<Id> ordered_connections;
+  Id parent = kNone;
+  std::set<Id> children;
+  bool bad = false;
+  /// T_c_p frozen when the keyframe was culled.
+  Isometry cam_from_parent = Isometry::Identity();
+  /// Markers so local-map and BA passes visit each keyframe once.
+  long track_reference_frame = -1;
+  Id local_ba_for = kNone;
+  Id fixed_ba_for = kNone;
+
+  Eigen::Vector3d camera_center() const { return cam_from_world.inverse().translation(); }
+  /// The keypoint lifted to the world with its depth (requires depth > 0).
+  Eigen::Vector3d unproject_world(std::size_t i) const {
+    return cam_from_world.inverse() * features.unproject(i);
+  }
+  int tracked_points(int min_observations) const;
+};
+
+/// A map point.
+struct MapPoint {
+  Id id = kNone;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  /// The observation descriptor with the least median distance to the others.
+  std::array<std::uint8_t, orb::kDescriptorBytes> descriptor{};
+  /// Keyframe -> keypoint index.
+  std::map<Id, std::size_t> observations;
+  /// Mean viewing direction (unit).
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  /// Scale-invariance range, metres.
+  double min_distance = 0.0;
+  double max_distance = 0.0;
+  Id reference_keyframe = kNone;
+  Id first_keyframe = kNone;
+  /// Frames in whose view it was predicted, and frames where it was matched.
+  int visible = 1;
+  int found = 1;
+  /// Markers for the tracker.
+  long last_frame_seen = -1;
+  long track_reference_frame = -1;
+  Id fuse_candidate_for = kNone;
+  Id local_ba_for = kNone;
+
+  double found_ratio() const { return static_cast<double>(found) / std::max(visible, 1); }
+  /// Pyramid level a point seen at `distance` should appear at.
+  int predict_level(double distance, int n_levels, double log_scale) const;
+};
+
+/// Keyframes and map points.
+class Map {
+ public:
+  /// Add a keyframe (its id is assigned) and return it.
+  KeyFrame& add_keyframe(KeyFrame keyframe);
+  /// A new point seen by keypoint `index` of `keyframe` (observation added).
+  MapPoint& add_point(const Eigen::Vector3d& position, Id keyframe, std::size_t index);
+
+  KeyFrame* keyframe(Id id);
+  const KeyFrame* keyframe(Id id) const;
+  /// nullptr for an erased point.
+  MapPoint* point(Id id);
+  const MapPoint* point(Id id) const;
+
+  void add_observation(Id point, Id keyframe, std::size_t index);
+  /// Removes the observation; a point left with fewer than 2 observations... is kept only if it
+  /// still has one (RGB-D points are born with one); with none it is erased.
+  void erase_observation(Id point, Id keyframe);
+  /// Remove the point from every keyframe and from the map.
+  void erase_point(Id point);
+  /// Move all observations of `old_point` to `new_point` (where the keyframe has no observation
+  /// of it yet) and erase `old_point`.
+  void replace_point(Id old_point, Id new_point);
+
+  /// Recompute a point's descriptor, or its normal and distance range, from its observations.
+  void update_descriptor(Id point);
+  void update_normal_and_depth(Id point);
+
+  /// Recompute a keyframe's covisibility edges (both directions) and, on first connection, its
+  /// spanning-tree parent.
+  void update_connections(Id keyframe);
+  /// Up to `n` strongest covisible keyframes (all when n == 0), good ones only.
+  std::vector<Id> best_covisibles(Id keyframe, std::size_t n) const;
+  /// Mark a keyframe bad: drop its observations and edges, give its children new parents,
+  /// freeze its pose relative to its parent.
+  void cull_keyframe(Id keyframe);
+  /// T_c_w of a keyframe following frozen parents through culled ones.
+  Isometry keyframe_pose(Id keyframe) const;
+
+  const std::map<Id, KeyFrame>& keyframes() const { return keyframes_; }
+  const std::map<Id, MapPoint>& points() const { return points_; }
+  std::size_t good_keyframes() const;
+
+ private:
+  void erase_connection(Id keyframe, Id other);
+  void sort_connections(KeyFrame& kf);
+
+  std::map<Id, KeyFrame> keyframes_;
+  std::map<Id, MapPoint> points_;
+  Id next_keyframe_ = 0;
+  Id next_point_ = 0;
+};
+
+}  // namespace rdh::map

@@ -1,0 +1,38 @@
+// Settings of the SLAM core (tracking and local mapping). Defaults are ORB-SLAM2's RGB-D ones;
+// the Rust side reads them from the settings file (ORB-SLAM2 key names where they exist).
+#pragma once
+
+#include "rdh/map/features.h"
+#include "rdh/orb/types.h"
+
+namespace rdh::slam {
+
+/// Everything the core needs to know.
+struct SlamSettings {
+  /// The (undistorted) SLAM camera, virtual baseline and accepted depth range.
+  map::FeatureCamera camera;
+  orb::OrbSettings orb;
+  /// Points nearer than this are "close" (ORB-SLAM2's ThDepth x baseline), metres.
+  double close_depth = 3.0;
+  /// Depth-backed keypoints needed to initialise the map.
+  int min_init_points = 500;
+  /// A keyframe is due after at most this many frames (ORB-SLAM2: the frame rate).
+  int max_frames_between_keyframes = 30;
+  /// ... and not before this many.
+  int min_frames_between_keyframes = 0;
+  /// Reference-keyframe tracking: brute-force ratio, and the paper's rejection of matches
+  /// farther than twice the minimum distance.
+  float brute_force_ratio = 0.75F;
+  bool min_distance_rejection = false;
+  /// Local mapping stages (for ablation; all on by default).
+  bool local_bundle_adjustment = true;
+  bool keyframe_culling = true;
+  /// Local mapping runs synchronously after each keyframe and BA is single-threaded, so a run
+  /// is repeatable.
+  bool deterministic = true;
+};
+
+/// Throws std::invalid_argument naming the first bad value.
+void validate(const SlamSettings& settings);
+
+}  // namespace rdh::slam

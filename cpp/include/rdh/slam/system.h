@@ -1,0 +1,74 @@
+// The SLAM core as one object: the map, the tracker and local mapping. In deterministic mode
+// local mapping runs synchronously inside track() after each new keyframe, so the same frames
+// give the same trajectory on every run. Otherwise local mapping has its own thread, fed by a
+// queue of keyframe ids; the map is guarded by one private mutex that tracking holds from
+// matching to the keyframe decision (not during ORB extraction) and local mapping holds while
+// it processes a keyframe. finish() waits for the queue to drain; an exception in the mapping
+// thread is rethrown by the next track() or finish().
+#pragma once
+
+#include "rdh/map/map.h"
+#include "rdh/mapping/local_mapping.h"
+#include "rdh/slam/settings.h"
+#include "rdh/tracking/tracker.h"
+
+#include <opencv2/core.hpp>
+
+#include <condition_variable>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace rdh::slam {
+
+/// A pose of the trajectory.
+struct TrajectoryPose {
+  double timestamp = 0.0;
+  bool tracked = false;
+  map::Isometry cam_from_world = map::Isometry::Identity();
+};
+
+/// The system.
+class System {
+ public:
+  explicit System(const SlamSettings& settings);
+  ~System();
+  System(const System&) = delete;
+  System& operator=(const System&) = delete;
+
+  /// Wait until local mapping has processed every keyframe (no-op in deterministic mode).
+  void finish();
+
+  /// See tracking::Tracker::track.
+  tracking::TrackStats track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
+                             double timestamp);
+
+  /// Every frame given to track(), with its latest pose when it was tracked.
+  std::vector<TrajectoryPose> camera_trajectory() const;
+  /// The keyframes still in the map, in creation order, with their optimised poses.
+  std::vector<TrajectoryPose> keyframe_trajectory() const;
+  mapping::MappingStats mapping_stats() const;
+
+ private:
+  void enqueue(map::Id keyframe);
+  void mapping_loop();
+  void rethrow_mapping_error();
+
+  SlamSettings settings_;
+  map::Map map_;
+  mapping::LocalMapping mapping_;
+  mutable std::mutex map_mutex_;
+  tracking::Tracker tracker_;
+  std::mutex queue_mutex_;
+  std::condition_variable queue_changed_;
+  std::deque<map::Id> queue_;
+  bool busy_ = false;
+  bool stop_ = false;
+  std::string mapping_error_;
+  std::thread worker_;
+};
+
+}  // namespace rdh::slam

@@ -1,0 +1,27 @@
+// A frame being tracked: its features, its pose estimate and the map point matched to each
+// keypoint (with an outlier flag from pose optimisation).
+#pragma once
+
+#include "rdh/map/features.h"
+#include "rdh/map/map.h"
+
+#include <vector>
+
+namespace rdh::tracking {
+
+/// One tracked frame.
+struct Frame {
+  long index = 0;
+  double timestamp = 0.0;
+  map::FrameFeatures features;
+  map::Isometry cam_from_world = map::Isometry::Identity();
+  std::vector<map::Id> points;
+  std::vector<bool> outlier;
+
+  /// Map points matched and not flagged outliers.
+  int matched_inliers() const;
+  /// Forget all matches.
+  void clear_matches();
+};
+
+}  // namespace rdh::tracking

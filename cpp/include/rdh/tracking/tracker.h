@@ -1,0 +1,116 @@
+// The tracker (paper §2.2; ORB-SLAM2's Tracking design, our code). Per frame: ORB features on
+// static pixels, then
+//  - not initialised: the first frame with enough depth-backed keypoints becomes the first
+//    keyframe, its keypoints with depth the first map points (T_c_w = identity);
+//  - OK: motion-model tracking (constant velocity, the last frame's points matched by
+//    projection), or reference-keyframe tracking (brute-force matching against the reference
+//    keyframe, PnP RANSAC, pose optimisation) when that fails; then local-map tracking (the
+//    points of the keyframes sharing points with the frame and their neighbours, matched by
+//    projection, pose optimised again); then the keyframe decision;
+//  - LOST: reference-keyframe tracking against the last reference keyframe each frame until
+//    it succeeds (relocalisation with place recognition is issue 7).
+// Pose optimisation is Ceres with Huber loss and chi-square rounds (rdh::optim::optimize_pose).
+// A frame's pose is stored relative to its reference keyframe, so the trajectory follows the
+// keyframes' later optimisation.
+#pragma once
+
+#include "rdh/map/map.h"
+#include "rdh/slam/settings.h"
+#include "rdh/tracking/frame.h"
+
+#include <opencv2/core.hpp>
+
+#include <functional>
+#include <mutex>
+#include <vector>
+
+namespace rdh::tracking {
+
+/// Tracking states, as ORB-SLAM2 names them.
+enum class TrackingState { NotInitialized = 0, Ok = 1, Lost = 2 };
+
+/// How one frame went.
+struct TrackStats {
+  TrackingState state = TrackingState::NotInitialized;
+  bool keyframe = false;
+  /// Which initial tracking succeeded: 0 none, 1 motion model, 2 reference keyframe,
+  /// 3 initialisation.
+  int method = 0;
+  int n_features = 0;
+  int n_with_depth = 0;
+  int n_initial_matches = 0;
+  int n_local_matches = 0;
+  int n_inliers = 0;
+  int n_keyframes = 0;
+  int n_map_points = 0;
+  /// Milliseconds per stage.
+  double ms_extract = 0.0;
+  double ms_initial = 0.0;
+  double ms_local_map = 0.0;
+  double ms_keyframe = 0.0;
+  double ms_mapping = 0.0;
+  double ms_total = 0.0;
+};
+
+/// A frame in the trajectory.
+struct FrameRecord {
+  double timestamp = 0.0;
+  bool tracked = false;
+  map::Id reference = map::kNone;
+  map::Isometry cam_from_reference = map::Isometry::Identity();
+};
+
+/// The tracker. `on_keyframe` runs local mapping on a new keyframe (synchronously).
+class Tracker {
+ public:
+  /// `map_mutex` (may be null in synchronous mode) guards the map against a local-mapping
+  /// thread: tracking holds it from matching to the keyframe decision, not during extraction.
+  Tracker(const slam::SlamSettings& settings, map::Map& map,
+          std::function<void(map::Id)> on_keyframe, std::mutex* map_mutex = nullptr);
+
+  /// Track one frame: grey CV_8UC1, depth CV_32FC1 metres (0 = none), mask empty or CV_8UC1
+  /// (non-zero = no features there).
+  TrackStats track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
+                   double timestamp);
+
+  /// How the keyframe decision learns whether local mapping is idle (threaded mode); without
+  /// it local mapping counts as always idle (it runs synchronously).
+  void set_mapping_idle(std::function<bool()> idle) { mapping_idle_ = std::move(idle); }
+
+  /// Call with the map mutex held (or in synchronous mode).
+  const std::vector<FrameRecord>& records() const { return records_; }
+  TrackingState state() const { return state_; }
+
+ private:
+  bool initialise();
+  bool track_motion_model(TrackStats& stats);
+  bool track_reference_keyframe(TrackStats& stats);
+  bool track_local_map(TrackStats& stats);
+  bool need_keyframe() const;
+  void create_keyframe();
+  int optimise_pose();
+  void drop_outliers();
+  void update_local_map();
+
+  slam::SlamSettings settings_;
+  map::Map& map_;
+  std::function<void(map::Id)> on_keyframe_;
+  std::mutex* map_mutex_ = nullptr;
+  std::function<bool()> mapping_idle_;
+  TrackingState state_ = TrackingState::NotInitialized;
+  Frame current_;
+  Frame last_;
+  map::Isometry last_from_reference_ = map::Isometry::Identity();
+  map::Id last_reference_ = map::kNone;
+  map::Isometry velocity_ = map::Isometry::Identity();
+  bool has_velocity_ = false;
+  map::Id reference_ = map::kNone;
+  long last_keyframe_frame_ = 0;
+  long next_index_ = 0;
+  int inliers_ = 0;
+  std::vector<map::Id> local_keyframes_;
+  std::vector<map::Id> local_points_;
+  std::vector<FrameRecord> records_;
+};
+
+}  // namespace rdh::tracking

@@ -1,0 +1,111 @@
+#include "rdh/ffi/ba.h"
+
+#include "convert.h"
+#include "rdh/ffi/guard.h"
+#include "rdh/optim/ba_costs.h"
+#include "rdh/optim/bundle_adjustment.h"
+#include "rdh/optim/jacobian_check.h"
+#include "rdhslam/src/ffi.rs.h"
+
+#include <memory>
+#include <stdexcept>
+#include <vector>
+
+namespace rdh::ffi {
+namespace {
+
+JacobianCheck to_check(const rdh::optim::JacobianComparison& c, int residuals) {
+  JacobianCheck out;
+  out.max_abs_error = c.max_abs_error;
+  out.relative_error = c.relative_error;
+  out.residual_difference = c.residual_difference;
+  out.residuals = static_cast<std::size_t>(residuals);
+  return out;
+}
+
+}  // namespace
+
+BaResult bundle_adjust(rust::Slice<const BaPose> poses, rust::Slice<const Vec3> points_in_world,
+                       rust::Slice<const BaObservation> observations, const PinholeParams& camera,
+                       const BaSettings& settings) {
+  return guarded("bundle_adjust", [&] {
+    std::vector<rdh::optim::BaPose> ps;
+    ps.reserve(poses.size());
+    for (const auto& p : poses) {
+      rdh::optim::BaPose q;
+      q.cam_from_world = to_pose(p.cam_from_world);
+      q.fixed = p.fixed;
+      ps.push_back(q);
+    }
+    std::vector<Eigen::Vector3d> pts;
+    pts.reserve(points_in_world.size());
+    for (const auto& p : points_in_world) pts.emplace_back(p.x, p.y, p.z);
+    std::vector<rdh::optim::BaObservation> obs;
+    obs.reserve(observations.size());
+    for (const auto& o : observations) {
+      rdh::optim::BaObservation q;
+      q.pose = o.pose;
+      q.point = o.point;
+      q.pixel = {o.u, o.v};
+      q.stereo = o.stereo;
+      q.u_right = o.u_right;
+      q.sigma = o.sigma;
+      obs.push_back(q);
+    }
+    rdh::optim::BaSettings s;
+    s.iterations_first = settings.iterations_first;
+    s.iterations_second = settings.iterations_second;
+    s.single_round = settings.single_round;
+    s.chi2_mono = settings.chi2_mono;
+    s.chi2_stereo = settings.chi2_stereo;
+    s.bf = settings.bf;
+    s.deterministic = settings.deterministic;
+
+    const auto r = rdh::optim::bundle_adjust(ps, pts, obs, to_pinhole(camera), s);
+    BaResult out;
+    out.cam_from_world.reserve(r.cam_from_world.size());
+    for (const auto& p : r.cam_from_world) out.cam_from_world.push_back(from_pose(p));
+    out.points_in_world.reserve(r.points_in_world.size());
+    for (const auto& p : r.points_in_world) {
+      out.points_in_world.push_back(Vec3{p.x(), p.y(), p.z()});
+    }
+    out.inliers.reserve(r.inliers.size());
+    for (bool b : r.inliers) out.inliers.push_back(b);
+    out.n_inliers = static_cast<std::size_t>(r.n_inliers);
+    out.initial_cost = r.initial_cost;
+    out.final_cost = r.final_cost;
+    return out;
+  });
+}
+
+BaJacobianCheck check_ba_jacobian(const PoseObservation& observation, const PinholeParams& camera,
+                                  double bf, const PoseVector& pose) {
+  return guarded("check_ba_jacobian", [&] {
+    const auto cam = to_pinhole(camera);
+    if (!(observation.sigma > 0)) {
+      throw std::invalid_argument("check_ba_jacobian: sigma must be > 0");
+    }
+    const Eigen::Vector2d uv(observation.u, observation.v);
+    std::unique_ptr<ceres::CostFunction> analytic;
+    std::unique_ptr<ceres::CostFunction> numeric;
+    if (observation.stereo) {
+      const Eigen::Vector3d uvr(observation.u, observation.v, observation.u_right);
+      analytic.reset(rdh::optim::make_ba_stereo_cost(uvr, cam, bf, observation.sigma));
+      numeric.reset(rdh::optim::make_ba_stereo_cost_numeric(uvr, cam, bf, observation.sigma));
+    } else {
+      analytic.reset(rdh::optim::make_ba_mono_cost(uv, cam, observation.sigma));
+      numeric.reset(rdh::optim::make_ba_mono_cost_numeric(uv, cam, observation.sigma));
+    }
+    const auto p = to_pose(pose);
+    const auto& x = observation.point_in_world;
+    const auto c = rdh::optim::compare_block_jacobians(
+        *analytic, *numeric, {std::vector<double>(p.begin(), p.end()), {x[0], x[1], x[2]}});
+    BaJacobianCheck out;
+    const int m = analytic->num_residuals();
+    out.pose = to_check(c.blocks.at(0), m);
+    out.point = to_check(c.blocks.at(1), m);
+    return out;
+  });
+}
+
+}  // namespace rdh::ffi

@@ -1,0 +1,128 @@
+#include "rdh/ffi/system.h"
+
+#include "convert.h"
+#include "rdh/ffi/guard.h"
+#include "rdh/map/se3.h"
+#include "rdh/slam/system.h"
+#include "rdhslam/src/ffi.rs.h"
+
+#include <stdexcept>
+#include <string>
+
+namespace rdh::ffi {
+namespace {
+
+rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
+  rdh::slam::SlamSettings out;
+  out.camera.fx = s.camera.fx;
+  out.camera.fy = s.camera.fy;
+  out.camera.cx = s.camera.cx;
+  out.camera.cy = s.camera.cy;
+  out.camera.width = s.width;
+  out.camera.height = s.height;
+  out.camera.bf = s.bf;
+  out.camera.min_depth = s.min_depth;
+  out.camera.max_depth = s.max_depth;
+  out.close_depth = s.close_depth;
+  out.orb = to_orb_settings(s.orb);
+  out.min_init_points = s.min_init_points;
+  out.max_frames_between_keyframes = s.max_frames_between_keyframes;
+  out.min_frames_between_keyframes = s.min_frames_between_keyframes;
+  out.brute_force_ratio = s.brute_force_ratio;
+  out.min_distance_rejection = s.min_distance_rejection;
+  out.local_bundle_adjustment = s.local_bundle_adjustment;
+  out.keyframe_culling = s.keyframe_culling;
+  out.deterministic = s.deterministic;
+  return out;
+}
+
+SlamPose to_pose(const rdh::slam::TrajectoryPose& p) {
+  SlamPose out;
+  out.timestamp = p.timestamp;
+  out.tracked = p.tracked;
+  out.cam_from_world = from_pose(rdh::map::to_pose_vector(p.cam_from_world));
+  return out;
+}
+
+}  // namespace
+
+SlamSystem::SlamSystem(const SlamSettings& settings)
+    : impl_(std::make_unique<rdh::slam::System>(to_settings(settings))),
+      width_(settings.width),
+      height_(settings.height) {}
+
+SlamSystem::~SlamSystem() = default;
+
+SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
+                                 rust::Slice<const float> depth,
+                                 rust::Slice<const std::uint8_t> mask, double timestamp) {
+  return guarded("SlamSystem::track", [&] {
+    const std::size_t n = static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_);
+    if (gray.size() != n || depth.size() != n || (!mask.empty() && mask.size() != n)) {
+      throw std::invalid_argument(
+          "SlamSystem::track: images must be " + std::to_string(width_) + "x" +
+          std::to_string(height_) + " (grey " + std::to_string(gray.size()) + ", depth " +
+          std::to_string(depth.size()) + ", mask " + std::to_string(mask.size()) + " values)");
+    }
+    // The Mats wrap the Rust buffers; the core only reads them.
+    const cv::Mat g(height_, width_, CV_8UC1, const_cast<std::uint8_t*>(gray.data()));
+    const cv::Mat d(height_, width_, CV_32FC1, const_cast<float*>(depth.data()));
+    cv::Mat m;
+    if (!mask.empty()) m = cv::Mat(height_, width_, CV_8UC1, const_cast<std::uint8_t*>(mask.data()));
+    const auto s = impl_->track(g, d, m, timestamp);
+    SlamFrameStats out;
+    out.state = static_cast<int>(s.state);
+    out.keyframe = s.keyframe;
+    out.method = s.method;
+    out.n_features = s.n_features;
+    out.n_with_depth = s.n_with_depth;
+    out.n_initial_matches = s.n_initial_matches;
+    out.n_local_matches = s.n_local_matches;
+    out.n_inliers = s.n_inliers;
+    out.n_keyframes = s.n_keyframes;
+    out.n_map_points = s.n_map_points;
+    out.ms_extract = s.ms_extract;
+    out.ms_initial = s.ms_initial;
+    out.ms_local_map = s.ms_local_map;
+    out.ms_keyframe = s.ms_keyframe;
+    out.ms_mapping = s.ms_mapping;
+    out.ms_total = s.ms_total;
+    return out;
+  });
+}
+
+void SlamSystem::finish() {
+  guarded("SlamSystem::finish", [&] { impl_->finish(); });
+}
+
+rust::Vec<SlamPose> SlamSystem::camera_trajectory() const {
+  rust::Vec<SlamPose> out;
+  for (const auto& p : impl_->camera_trajectory()) out.push_back(to_pose(p));
+  return out;
+}
+
+rust::Vec<SlamPose> SlamSystem::keyframe_trajectory() const {
+  rust::Vec<SlamPose> out;
+  for (const auto& p : impl_->keyframe_trajectory()) out.push_back(to_pose(p));
+  return out;
+}
+
+MappingCounters SlamSystem::mapping_counters() const {
+  const auto& s = impl_->mapping_stats();
+  MappingCounters out;
+  out.keyframes_processed = s.keyframes_processed;
+  out.points_culled = s.points_culled;
+  out.points_fused = s.points_fused;
+  out.keyframes_culled = s.keyframes_culled;
+  out.bundle_adjustments = s.bundle_adjustments;
+  out.bundle_adjustment_failures = s.bundle_adjustment_failures;
+  out.ba_outliers_removed = s.ba_outliers_removed;
+  out.ms_bundle_adjustment = s.ms_bundle_adjustment;
+  return out;
+}
+
+std::unique_ptr<SlamSystem> new_slam_system(const SlamSettings& settings) {
+  return guarded("new_slam_system", [&] { return std::make_unique<SlamSystem>(settings); });
+}
+
+}  // namespace rdh::ffi

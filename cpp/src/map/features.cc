@@ -1,0 +1,80 @@
+#include "rdh/map/features.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace rdh::map {
+namespace {
+
+int cell_col(double x, int width) {
+  return static_cast<int>(std::floor(x * kGridCols / std::max(width, 1)));
+}
+int cell_row(double y, int height) {
+  return static_cast<int>(std::floor(y * kGridRows / std::max(height, 1)));
+}
+
+}  // namespace
+
+Eigen::Vector3d FrameFeatures::unproject(std::size_t i) const {
+  const double z = depth[i];
+  return {(keys[i].x - camera.cx) * z / camera.fx, (keys[i].y - camera.cy) * z / camera.fy, z};
+}
+
+std::vector<std::size_t> FrameFeatures::in_area(double x, double y, double r, int min_level,
+                                                int max_level) const {
+  std::vector<std::size_t> out;
+  const int c0 = std::max(0, cell_col(x - r, camera.width));
+  const int c1 = std::min(kGridCols - 1, cell_col(x + r, camera.width));
+  const int r0 = std::max(0, cell_row(y - r, camera.height));
+  const int r1 = std::min(kGridRows - 1, cell_row(y + r, camera.height));
+  if (c0 > c1 || r0 > r1) return out;
+  for (int row = r0; row <= r1; ++row) {
+    for (int col = c0; col <= c1; ++col) {
+      for (std::size_t i : grid[static_cast<std::size_t>(row * kGridCols + col)]) {
+        const auto& k = keys[i];
+        if (k.level < min_level || (max_level >= 0 && k.level > max_level)) continue;
+        const double dx = k.x - x;
+        const double dy = k.y - y;
+        if (std::abs(dx) < r && std::abs(dy) < r) out.push_back(i);
+      }
+    }
+  }
+  return out;
+}
+
+FrameFeatures make_features(orb::Features&& extracted, const std::vector<float>& depth_at_keys,
+                            const FeatureCamera& camera, const orb::OrbSettings& orb) {
+  FrameFeatures f;
+  f.camera = camera;
+  f.keys = std::move(extracted.keypoints);
+  f.descriptors = std::move(extracted.descriptors);
+  const std::size_t n = f.keys.size();
+  f.depth.assign(n, 0.0);
+  f.u_right.assign(n, -1.0);
+  for (std::size_t i = 0; i < n && i < depth_at_keys.size(); ++i) {
+    const double z = depth_at_keys[i];
+    if (std::isfinite(z) && z >= camera.min_depth && z <= camera.max_depth) {
+      f.depth[i] = z;
+      f.u_right[i] = f.keys[i].x - camera.bf / z;
+    }
+  }
+  f.scales.resize(static_cast<std::size_t>(orb.n_levels));
+  f.inv_sigma2.resize(f.scales.size());
+  double s = 1.0;
+  for (std::size_t l = 0; l < f.scales.size(); ++l) {
+    f.scales[l] = s;
+    f.inv_sigma2[l] = 1.0 / (s * s);
+    s *= orb.scale_factor;
+  }
+  f.log_scale = std::log(orb.scale_factor);
+  f.grid.assign(static_cast<std::size_t>(kGridCols * kGridRows), {});
+  for (std::size_t i = 0; i < n; ++i) {
+    const int col = cell_col(f.keys[i].x, camera.width);
+    const int row = cell_row(f.keys[i].y, camera.height);
+    if (col < 0 || row < 0 || col >= kGridCols || row >= kGridRows) continue;
+    f.grid[static_cast<std::size_t>(row * kGridCols + col)].push_back(i);
+  }
+  return f;
+}
+
+}  // namespace rdh::map

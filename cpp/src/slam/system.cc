@@ -1,0 +1,125 @@
+#include "rdh/slam/system.h"
+
+#include <stdexcept>
+
+namespace rdh::slam {
+
+System::System(const SlamSettings& settings)
+    : settings_(settings),
+      mapping_(settings_, map_),
+      tracker_(
+          settings_, map_,
+          [this](map::Id kf) {
+            if (settings_.deterministic) {
+              mapping_.process(kf);
+            } else {
+              enqueue(kf);
+            }
+          },
+          settings_.deterministic ? nullptr : &map_mutex_) {
+  if (!settings_.deterministic) {
+    tracker_.set_mapping_idle([this] {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      return queue_.empty() && !busy_;
+    });
+    worker_ = std::thread([this] { mapping_loop(); });
+  }
+}
+
+System::~System() {
+  {
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    stop_ = true;
+  }
+  queue_changed_.notify_all();
+  if (worker_.joinable()) worker_.join();
+}
+
+void System::enqueue(map::Id keyframe) {
+  {
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    queue_.push_back(keyframe);
+  }
+  queue_changed_.notify_all();
+}
+
+void System::mapping_loop() {
+  for (;;) {
+    map::Id kf = map::kNone;
+    {
+      std::unique_lock<std::mutex> lock(queue_mutex_);
+      queue_changed_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;
+      kf = queue_.front();
+      queue_.pop_front();
+      busy_ = true;
+    }
+    std::string error;
+    try {
+      std::lock_guard<std::mutex> map_lock(map_mutex_);
+      mapping_.process(kf);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+    {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      busy_ = false;
+      if (!error.empty() && mapping_error_.empty()) mapping_error_ = error;
+    }
+    queue_changed_.notify_all();
+  }
+}
+
+void System::rethrow_mapping_error() {
+  std::lock_guard<std::mutex> lock(queue_mutex_);
+  if (!mapping_error_.empty()) throw std::runtime_error("local mapping: " + mapping_error_);
+}
+
+void System::finish() {
+  if (settings_.deterministic) return;
+  {
+    std::unique_lock<std::mutex> lock(queue_mutex_);
+    queue_changed_.wait(lock, [this] { return queue_.empty() && !busy_; });
+  }
+  rethrow_mapping_error();
+}
+
+tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth,
+                                   const cv::Mat& mask, double timestamp) {
+  rethrow_mapping_error();
+  return tracker_.track(gray, depth, mask, timestamp);
+}
+
+mapping::MappingStats System::mapping_stats() const {
+  std::lock_guard<std::mutex> lock(map_mutex_);
+  return mapping_.stats();
+}
+
+std::vector<TrajectoryPose> System::camera_trajectory() const {
+  std::lock_guard<std::mutex> lock(map_mutex_);
+  std::vector<TrajectoryPose> out;
+  for (const auto& r : tracker_.records()) {
+    TrajectoryPose p;
+    p.timestamp = r.timestamp;
+    p.tracked = r.tracked && map_.keyframe(r.reference) != nullptr;
+    if (p.tracked) p.cam_from_world = r.cam_from_reference * map_.keyframe_pose(r.reference);
+    out.push_back(p);
+  }
+  return out;
+}
+
+std::vector<TrajectoryPose> System::keyframe_trajectory() const {
+  std::lock_guard<std::mutex> lock(map_mutex_);
+  std::vector<TrajectoryPose> out;
+  for (const auto& [id, kf] : map_.keyframes()) {
+    if (kf.bad) continue;
+    TrajectoryPose p;
+    p.timestamp = kf.timestamp;
+    p.tracked = true;
+    p.cam_from_world = kf.cam_from_world;
+    out.push_back(p);
+  }
+  return out;
+}
+
+}  // namespace rdh::slam

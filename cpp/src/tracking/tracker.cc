@@ -1,0 +1,398 @@
+#include "rdh/tracking/tracker.h"
+
+#include "rdh/optim/pose_optimizer.h"
+#include "rdh/orb/extractor.h"
+#include "rdh/tracking/projection_search.h"
+#include "rdh/tracking/rgbd_odometry.h"
+
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <stdexcept>
+#include <utility>
+
+namespace rdh::tracking {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, c.cy}; }
+
+// Matches needed: ORB-SLAM2's RGB-D numbers.
+constexpr int kMinMotionMatches = 20;
+constexpr int kMinReferenceMatches = 15;
+constexpr int kMinInitialInliers = 10;
+constexpr int kMinLocalInliers = 30;
+constexpr int kMaxLocalKeyframes = 80;
+constexpr double kLastFrameRadius = 7.0;
+constexpr double kLocalMapRadius = 3.0;
+
+}  // namespace
+
+Tracker::Tracker(const slam::SlamSettings& settings, map::Map& map,
+                 std::function<void(map::Id)> on_keyframe, std::mutex* map_mutex)
+    : settings_(settings),
+      map_(map),
+      on_keyframe_(std::move(on_keyframe)),
+      map_mutex_(map_mutex) {
+  slam::validate(settings_);
+}
+
+TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
+                          double timestamp) {
+  const auto& cam = settings_.camera;
+  if (gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) {
+    throw std::invalid_argument("tracker: the grey image must be CV_8U of the camera's size");
+  }
+  if (depth.type() != CV_32FC1 || depth.size() != gray.size()) {
+    throw std::invalid_argument("tracker: depth must be CV_32F metres of the grey size");
+  }
+  const auto t_start = Clock::now();
+  TrackStats stats;
+  orb::Features extracted = orb::extract_orb(gray, mask, settings_.orb);
+  std::vector<float> z(extracted.keypoints.size());
+  for (std::size_t i = 0; i < z.size(); ++i) {
+    z[i] = static_cast<float>(depth_at(depth, extracted.keypoints[i].x, extracted.keypoints[i].y,
+                                       cam.min_depth, cam.max_depth));
+  }
+  current_ = Frame{};
+  current_.index = next_index_++;
+  current_.timestamp = timestamp;
+  current_.features = map::make_features(std::move(extracted), z, cam, settings_.orb);
+  current_.clear_matches();
+  stats.n_features = static_cast<int>(current_.features.size());
+  for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
+  stats.ms_extract = ms_since(t_start);
+
+  std::unique_lock<std::mutex> lock;
+  if (map_mutex_ != nullptr) lock = std::unique_lock<std::mutex>(*map_mutex_);
+  bool ok = false;
+  if (state_ == TrackingState::NotInitialized) {
+    const auto t0 = Clock::now();
+    ok = initialise();
+    stats.ms_mapping = ms_since(t0);
+    if (ok) {
+      stats.method = 3;
+      stats.keyframe = true;
+      stats.n_inliers = stats.n_with_depth;
+    }
+  } else {
+    // Local mapping (possibly in its own thread) may have culled the reference keyframe.
+    if (const map::KeyFrame* ref = map_.keyframe(reference_); ref == nullptr || ref->bad) {
+      for (auto it = map_.keyframes().rbegin(); it != map_.keyframes().rend(); ++it) {
+        if (!it->second.bad) {
+          reference_ = it->first;
+          break;
+        }
+      }
+    }
+    // The last frame's pose follows its reference keyframe's latest optimisation.
+    last_.cam_from_world = last_from_reference_ * map_.keyframe_pose(last_reference_);
+    const auto t0 = Clock::now();
+    if (state_ == TrackingState::Ok && has_velocity_) ok = track_motion_model(stats);
+    if (ok) {
+      stats.method = 1;
+    } else {
+      ok = track_reference_keyframe(stats);
+      if (ok) stats.method = 2;
+    }
+    stats.ms_initial = ms_since(t0);
+    if (ok) {
+      const auto t1 = Clock::now();
+      ok = track_local_map(stats);
+      stats.ms_local_map = ms_since(t1);
+    }
+    if (ok) {
+      velocity_ = current_.cam_from_world * last_.cam_from_world.inverse();
+      has_velocity_ = true;
+      const auto t2 = Clock::now();
+      if (need_keyframe()) {
+        create_keyframe();
+        stats.keyframe = true;
+        stats.ms_keyframe = ms_since(t2);
+        const auto t3 = Clock::now();
+        on_keyframe_(reference_);
+        stats.ms_mapping = ms_since(t3);
+      } else {
+        stats.ms_keyframe = ms_since(t2);
+      }
+    } else {
+      has_velocity_ = false;
+    }
+  }
+
+  FrameRecord record;
+  record.timestamp = timestamp;
+  if (ok) {
+    state_ = TrackingState::Ok;
+    drop_outliers();
+    // Local mapping may have culled the reference keyframe; the newest keyframe is kept.
+    const map::KeyFrame* ref = map_.keyframe(reference_);
+    if (ref == nullptr || ref->bad) {
+      reference_ = map_.keyframes().empty() ? map::kNone : map_.keyframes().rbegin()->first;
+    }
+    record.tracked = true;
+    record.reference = reference_;
+    record.cam_from_reference =
+        current_.cam_from_world * map_.keyframe_pose(reference_).inverse();
+    last_ = current_;
+    last_reference_ = reference_;
+    last_from_reference_ = record.cam_from_reference;
+  } else if (state_ != TrackingState::NotInitialized) {
+    state_ = TrackingState::Lost;
+  }
+  records_.push_back(record);
+  stats.state = state_;
+  stats.n_keyframes = static_cast<int>(map_.good_keyframes());
+  stats.n_map_points = static_cast<int>(map_.points().size());
+  if (stats.n_inliers == 0 && ok) stats.n_inliers = inliers_;
+  stats.ms_total = ms_since(t_start);
+  return stats;
+}
+
+bool Tracker::initialise() {
+  int with_depth = 0;
+  for (double d : current_.features.depth) with_depth += d > 0 ? 1 : 0;
+  if (with_depth < settings_.min_init_points) return false;
+  current_.cam_from_world = map::Isometry::Identity();
+  map::KeyFrame kf;
+  kf.frame_index = current_.index;
+  kf.timestamp = current_.timestamp;
+  kf.cam_from_world = current_.cam_from_world;
+  kf.features = current_.features;
+  const map::Id id = map_.add_keyframe(std::move(kf)).id;
+  for (std::size_t i = 0; i < current_.features.size(); ++i) {
+    if (current_.features.depth[i] <= 0) continue;
+    const map::KeyFrame* k = map_.keyframe(id);
+    const auto& p = map_.add_point(k->unproject_world(i), id, i);
+    current_.points[i] = p.id;
+  }
+  reference_ = id;
+  last_keyframe_frame_ = current_.index;
+  on_keyframe_(id);
+  inliers_ = with_depth;
+  return true;
+}
+
+int Tracker::optimise_pose() {
+  std::vector<optim::PoseObservation> obs;
+  std::vector<std::size_t> index;
+  const auto& f = current_.features;
+  for (std::size_t i = 0; i < current_.points.size(); ++i) {
+    const map::MapPoint* mp = map_.point(current_.points[i]);
+    if (mp == nullptr) {
+      current_.points[i] = map::kNone;
+      continue;
+    }
+    optim::PoseObservation o;
+    o.point_in_world = mp->position;
+    o.pixel = {f.keys[i].x, f.keys[i].y};
+    o.sigma = f.scales[static_cast<std::size_t>(f.keys[i].level)];
+    if (f.u_right[i] >= 0) {
+      o.stereo = true;
+      o.u_right = f.u_right[i];
+    }
+    obs.push_back(o);
+    index.push_back(i);
+  }
+  if (obs.size() < 3) return 0;
+  optim::PoseOptimSettings ps;
+  ps.bf = settings_.camera.bf;
+  const auto r = optim::optimize_pose(obs, pinhole(settings_.camera),
+                                      map::to_pose_vector(current_.cam_from_world), ps);
+  current_.cam_from_world = map::from_pose_vector(r.cam_from_world);
+  for (std::size_t k = 0; k < index.size(); ++k) current_.outlier[index[k]] = !r.inliers[k];
+  return r.n_inliers;
+}
+
+void Tracker::drop_outliers() {
+  for (std::size_t i = 0; i < current_.points.size(); ++i) {
+    if (current_.outlier[i]) {
+      current_.points[i] = map::kNone;
+      current_.outlier[i] = false;
+    }
+  }
+}
+
+bool Tracker::track_motion_model(TrackStats& stats) {
+  current_.clear_matches();
+  current_.cam_from_world = velocity_ * last_.cam_from_world;
+  int n = match_last_frame(current_, last_, map_, kLastFrameRadius, true);
+  if (n < kMinMotionMatches) {
+    current_.clear_matches();
+    n = match_last_frame(current_, last_, map_, 2 * kLastFrameRadius, true);
+  }
+  stats.n_initial_matches = n;
+  if (n < kMinMotionMatches) return false;
+  const int inliers = optimise_pose();
+  drop_outliers();
+  return inliers >= kMinInitialInliers;
+}
+
+bool Tracker::track_reference_keyframe(TrackStats& stats) {
+  const map::KeyFrame* ref = map_.keyframe(reference_);
+  if (ref == nullptr) return false;
+  current_.clear_matches();
+  current_.cam_from_world = last_.cam_from_world;
+  const int n = match_keyframe_brute_force(current_, *ref, settings_.brute_force_ratio,
+                                           settings_.min_distance_rejection, true);
+  stats.n_initial_matches = n;
+  if (n < kMinReferenceMatches) return false;
+  // A robust start: the last pose may be far off after a fast motion or a lost stretch.
+  std::vector<cv::Point3d> object;
+  std::vector<cv::Point2d> image;
+  for (std::size_t i = 0; i < current_.points.size(); ++i) {
+    const map::MapPoint* mp = map_.point(current_.points[i]);
+    if (mp == nullptr) continue;
+    object.emplace_back(mp->position.x(), mp->position.y(), mp->position.z());
+    image.emplace_back(current_.features.keys[i].x, current_.features.keys[i].y);
+  }
+  OdometrySettings pnp;
+  optim::PoseVector pose = map::to_pose_vector(current_.cam_from_world);
+  pnp_ransac(object, image, pinhole(settings_.camera), pnp, pose);
+  current_.cam_from_world = map::from_pose_vector(pose);
+  const int inliers = optimise_pose();
+  drop_outliers();
+  return inliers >= kMinInitialInliers;
+}
+
+void Tracker::update_local_map() {
+  // Keyframes that see the frame's points, by how many they see.
+  std::map<map::Id, int> counts;
+  for (map::Id pid : current_.points) {
+    const map::MapPoint* mp = map_.point(pid);
+    if (mp == nullptr) continue;
+    for (const auto& [kf, index] : mp->observations) ++counts[kf];
+  }
+  local_keyframes_.clear();
+  map::Id best = map::kNone;
+  int best_count = 0;
+  for (const auto& [id, c] : counts) {
+    map::KeyFrame* kf = map_.keyframe(id);
+    if (kf == nullptr || kf->bad) continue;
+    if (c > best_count) {
+      best_count = c;
+      best = id;
+    }
+    local_keyframes_.push_back(id);
+    kf->track_reference_frame = current_.index;
+  }
+  const std::size_t direct = local_keyframes_.size();
+  const auto add = [&](map::Id id) {
+    map::KeyFrame* kf = map_.keyframe(id);
+    if (kf == nullptr || kf->bad || kf->track_reference_frame == current_.index) return;
+    kf->track_reference_frame = current_.index;
+    local_keyframes_.push_back(id);
+  };
+  for (std::size_t k = 0; k < direct; ++k) {
+    if (local_keyframes_.size() >= kMaxLocalKeyframes) break;
+    const map::Id id = local_keyframes_[k];
+    for (map::Id n : map_.best_covisibles(id, 10)) add(n);
+    const map::KeyFrame* kf = map_.keyframe(id);
+    const std::vector<map::Id> children(kf->children.begin(), kf->children.end());
+    for (map::Id c : children) add(c);
+    add(kf->parent);
+  }
+  if (best != map::kNone) reference_ = best;
+
+  local_points_.clear();
+  for (map::Id id : local_keyframes_) {
+    for (map::Id pid : map_.keyframe(id)->points) {
+      map::MapPoint* mp = map_.point(pid);
+      if (mp == nullptr || mp->track_reference_frame == current_.index) continue;
+      mp->track_reference_frame = current_.index;
+      local_points_.push_back(pid);
+    }
+  }
+}
+
+bool Tracker::track_local_map(TrackStats& stats) {
+  update_local_map();
+  for (map::Id pid : current_.points) {
+    map::MapPoint* mp = map_.point(pid);
+    if (mp == nullptr) continue;
+    ++mp->visible;
+    mp->last_frame_seen = current_.index;
+  }
+  stats.n_local_matches = match_local_points(current_, local_points_, map_, kLocalMapRadius, 0.8F);
+  optimise_pose();
+  inliers_ = 0;
+  for (std::size_t i = 0; i < current_.points.size(); ++i) {
+    map::MapPoint* mp = map_.point(current_.points[i]);
+    if (mp == nullptr || current_.outlier[i]) continue;
+    ++mp->found;
+    ++inliers_;
+  }
+  stats.n_inliers = inliers_;
+  return inliers_ >= kMinLocalInliers;
+}
+
+bool Tracker::need_keyframe() const {
+  const map::KeyFrame* ref = map_.keyframe(reference_);
+  if (ref == nullptr) return true;
+  const std::size_t n_kf = map_.good_keyframes();
+  const std::size_t min_obs = n_kf <= 2 ? 2 : 3;
+  int ref_matches = 0;
+  for (map::Id pid : ref->points) {
+    const map::MapPoint* mp = map_.point(pid);
+    if (mp != nullptr && mp->observations.size() >= min_obs) ++ref_matches;
+  }
+  int tracked_close = 0;
+  int untracked_close = 0;
+  for (std::size_t i = 0; i < current_.features.size(); ++i) {
+    const double d = current_.features.depth[i];
+    if (!(d > 0 && d < settings_.close_depth)) continue;
+    if (current_.points[i] != map::kNone && !current_.outlier[i]) {
+      ++tracked_close;
+    } else {
+      ++untracked_close;
+    }
+  }
+  const bool need_close = tracked_close < 100 && untracked_close > 70;
+  const double ref_ratio = n_kf < 2 ? 0.4 : 0.75;
+  const long since = current_.index - last_keyframe_frame_;
+  const bool c1a = since >= settings_.max_frames_between_keyframes;
+  const bool idle = !mapping_idle_ || mapping_idle_();
+  const bool c1b = since >= settings_.min_frames_between_keyframes && idle;
+  const bool c1c = inliers_ < 0.25 * ref_matches || need_close;
+  const bool c2 = (inliers_ < ref_ratio * ref_matches || need_close) && inliers_ > 15;
+  return (c1a || c1b || c1c) && c2;
+}
+
+void Tracker::create_keyframe() {
+  drop_outliers();
+  map::KeyFrame kf;
+  kf.frame_index = current_.index;
+  kf.timestamp = current_.timestamp;
+  kf.cam_from_world = current_.cam_from_world;
+  kf.features = current_.features;
+  kf.points = current_.points;
+  for (map::Id& pid : kf.points) {
+    if (map_.point(pid) == nullptr) pid = map::kNone;
+  }
+  const map::Id id = map_.add_keyframe(std::move(kf)).id;
+  // New points from depth: every close keypoint without a point, and at least the 100 nearest.
+  std::vector<std::pair<double, std::size_t>> by_depth;
+  for (std::size_t i = 0; i < current_.features.size(); ++i) {
+    if (current_.features.depth[i] > 0) by_depth.emplace_back(current_.features.depth[i], i);
+  }
+  std::sort(by_depth.begin(), by_depth.end());
+  int n_points = 0;
+  for (const auto& [d, i] : by_depth) {
+    if (current_.points[i] == map::kNone) {
+      const map::KeyFrame* k = map_.keyframe(id);
+      const auto& p = map_.add_point(k->unproject_world(i), id, i);
+      current_.points[i] = p.id;
+    }
+    ++n_points;
+    if (d > settings_.close_depth && n_points > 100) break;
+  }
+  reference_ = id;
+  last_keyframe_frame_ = current_.index;
+}
+
+}  // namespace rdh::tracking

@@ -1,0 +1,96 @@
+//! Human mask at the paper rig's depth resolution (512x424).
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rdh_core::image::{DepthImage, GrayImage, RgbImage};
+use rdh_core::{RdhFrame, Rig};
+use rdh_mask::{MaskSettings, Masker, ShapeCheck};
+
+/// A wall at 3 m, two people at 2 m (grey 60, black-hot), thermal coverage `cover` of the
+/// frame's width and height around the centre.
+fn frame(w: usize, h: usize, cover: f64) -> RdhFrame {
+    let mut f = RdhFrame {
+        timestamp: 0.0,
+        depth: DepthImage::new(w, h, 1),
+        rgb: RgbImage::new(w, h, 3),
+        rgb_valid: GrayImage::new(w, h, 1),
+        thermal: GrayImage::new(w, h, 1),
+        thermal_valid: GrayImage::new(w, h, 1),
+    };
+    let (x0, x1) = (
+        (w as f64 * (0.5 - cover / 2.0)) as usize,
+        (w as f64 * (0.5 + cover / 2.0)) as usize,
+    );
+    let (y0, y1) = (
+        (h as f64 * (0.5 - cover / 2.0)) as usize,
+        (h as f64 * (0.5 + cover / 2.0)) as usize,
+    );
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let person = ((180..240).contains(&x) || (300..350).contains(&x)) && y > 60;
+            f.depth.data[i] = if person { 2.0 } else { 3.0 + 0.001 * x as f32 };
+            f.rgb_valid.data[i] = 255;
+            if (x0..x1).contains(&x) && (y0..y1).contains(&y) {
+                f.thermal_valid.data[i] = 255;
+                f.thermal.data[i] = if person {
+                    60 + (i % 7) as u8
+                } else {
+                    200 + (i % 5) as u8
+                };
+            }
+        }
+    }
+    f
+}
+
+fn bench(c: &mut Criterion) {
+    let rig = Rig::paper();
+    for (name, cover, settings) in [
+        ("mask_512x424_wide_coverage", 0.95, MaskSettings::default()),
+        ("mask_512x424_paper_coverage", 0.35, MaskSettings::default()),
+        (
+            "mask_512x424_wide_coverage_shape_check",
+            0.95,
+            MaskSettings {
+                shape_check: Some(ShapeCheck::default()),
+                ..MaskSettings::default()
+            },
+        ),
+    ] {
+        let f = frame(512, 424, cover);
+        let mut masker = Masker::new(&rig, &settings).unwrap();
+        assert!(masker.compute(&f).unwrap().person_pixels > 0);
+        c.bench_function(name, |b| b.iter(|| masker.compute(&f).unwrap()));
+    }
+}
+
+/// Nanoseconds this thread has spent on a CPU (`/proc/thread-self/schedstat`), so the numbers
+/// printed below mean something on a shared, loaded machine where wall time does not.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// CPU time per frame (not wall time): printed after the criterion runs.
+fn cpu_time(_c: &mut Criterion) {
+    let rig = Rig::paper();
+    let f = frame(512, 424, 0.95);
+    let mut masker = Masker::new(&rig, &MaskSettings::default()).unwrap();
+    let n = 100;
+    if let Some(t0) = thread_cpu_ns() {
+        for _ in 0..n {
+            masker.compute(&f).unwrap();
+        }
+        if let Some(t1) = thread_cpu_ns() {
+            println!(
+                "mask_512x424_wide_coverage: {:.2} ms CPU time per frame (mean of {n})",
+                (t1 - t0) as f64 / n as f64 / 1e6
+            );
+        }
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_group!(cpu, cpu_time);
+criterion_main!(benches, cpu);

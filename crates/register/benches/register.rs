@@ -1,0 +1,96 @@
+//! Registration at the paper rig's resolution (depth 512x424, RGB 1920x1080, thermal 1024x768).
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rdh_core::image::{DepthMmImage, GrayImage, RgbImage};
+use rdh_core::{RawFrame, Rig};
+use rdh_register::{RegisterOptions, Registrar, Sampling};
+
+/// A wall at 3 m with a 1.5 m near block in the middle (so the z-buffer has work to do).
+fn frame(rig: &Rig) -> RawFrame {
+    let (w, h) = (rig.depth.width, rig.depth.height);
+    let mut depth = DepthMmImage::new(w, h, 1);
+    for y in 0..h {
+        for x in 0..w {
+            let near = (200..300).contains(&x) && (100..380).contains(&y);
+            depth.data[y * w + x] = if near { 1500 } else { 3000 + (x as u16 % 17) };
+        }
+    }
+    let mut rgb = RgbImage::new(rig.rgb.width, rig.rgb.height, 3);
+    for (i, v) in rgb.data.iter_mut().enumerate() {
+        *v = (i.wrapping_mul(2654435761) >> 13) as u8;
+    }
+    let t = rig.thermal.expect("paper rig has thermal").camera;
+    let mut thermal = GrayImage::new(t.width, t.height, 1);
+    for (i, v) in thermal.data.iter_mut().enumerate() {
+        *v = (i.wrapping_mul(40503) >> 7) as u8;
+    }
+    RawFrame {
+        index: 0,
+        timestamp: 0.0,
+        rgb,
+        depth,
+        thermal: Some(thermal),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let rig = Rig::paper();
+    let raw = frame(&rig);
+    for (name, opts) in [
+        ("register_512x424_bilinear", RegisterOptions::default()),
+        (
+            "register_512x424_nearest_thermal",
+            RegisterOptions {
+                thermal_sampling: Sampling::Nearest,
+                ..RegisterOptions::default()
+            },
+        ),
+    ] {
+        let mut reg = Registrar::new(&rig, &opts).unwrap();
+        let mut out = reg.register(&raw).unwrap();
+        c.bench_function(name, |b| {
+            b.iter(|| reg.register_into(&raw, &mut out).unwrap())
+        });
+    }
+    let mut wide = rig;
+    wide.thermal = None;
+    let mut raw_no_thermal = raw.clone();
+    raw_no_thermal.thermal = None;
+    let mut reg = Registrar::new(&wide, &RegisterOptions::default()).unwrap();
+    let mut out = reg.register(&raw_no_thermal).unwrap();
+    c.bench_function("register_512x424_rgb_only", |b| {
+        b.iter(|| reg.register_into(&raw_no_thermal, &mut out).unwrap())
+    });
+}
+
+/// Nanoseconds this thread has spent on a CPU (`/proc/thread-self/schedstat`), so the numbers
+/// printed below mean something on a shared, loaded machine where wall time does not.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// CPU time per frame (not wall time): printed after the criterion runs.
+fn cpu_time(_c: &mut Criterion) {
+    let rig = Rig::paper();
+    let raw = frame(&rig);
+    let mut reg = Registrar::new(&rig, &RegisterOptions::default()).unwrap();
+    let mut out = reg.register(&raw).unwrap();
+    let n = 100;
+    if let Some(t0) = thread_cpu_ns() {
+        for _ in 0..n {
+            reg.register_into(&raw, &mut out).unwrap();
+        }
+        if let Some(t1) = thread_cpu_ns() {
+            println!(
+                "register_512x424_bilinear: {:.2} ms CPU time per frame (mean of {n})",
+                (t1 - t0) as f64 / n as f64 / 1e6
+            );
+        }
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_group!(cpu, cpu_time);
+criterion_main!(benches, cpu);

@@ -1,0 +1,107 @@
+//! `rdhslam run SEQ OUT`: the full pipeline on a sequence folder.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use rdhslam::pipeline::settings::RunSettings;
+use rdhslam::pipeline::{report, run as run_pipeline, MaskSource, RunConfig};
+use std::path::PathBuf;
+
+/// Arguments of `rdhslam run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Sequence folder (rgb/, depth/, thermal/, the lists, calibration.yaml; see the README).
+    pub sequence: PathBuf,
+    /// Output folder: CameraTrajectory.txt, KeyFrameTrajectory.txt (TUM, camera-to-world) and
+    /// run.json (settings, tracking states, counts, per-stage timings). Created if missing.
+    pub out: PathBuf,
+    /// Rig calibration file (default: SEQUENCE/calibration.yaml).
+    #[arg(long, value_name = "FILE")]
+    pub calibration: Option<PathBuf>,
+    /// Settings file (OpenCV FileStorage YAML, ORB-SLAM2 key names; every key required — start
+    /// from config/settings.yaml or `--write-settings`). Default: the built-in defaults.
+    #[arg(long, value_name = "FILE")]
+    pub settings: Option<PathBuf>,
+    /// Write the settings in use to FILE (a complete, commented settings file) and go on.
+    #[arg(long, value_name = "FILE")]
+    pub write_settings: Option<PathBuf>,
+    /// Use every pixel, people included: the plain ORB-SLAM2-style baseline on the same data
+    /// and the same code, with only the mask switched off. Needed for sequences without thermal.
+    #[arg(long, conflicts_with = "mask_dir")]
+    pub no_thermal_mask: bool,
+    /// Read person masks from DIR/<depth image name>.png (255 = person) instead of computing
+    /// them from the thermal image, e.g. a synthetic sequence's true mask/ folder.
+    #[arg(long, value_name = "DIR")]
+    pub mask_dir: Option<PathBuf>,
+    /// Repeatable mode: local mapping runs synchronously after each keyframe and Ceres uses one
+    /// thread, so the same input gives the same trajectory on every run. Without it local
+    /// mapping runs in its own thread beside tracking (ORB-SLAM2's arrangement).
+    #[arg(long)]
+    pub deterministic: bool,
+    /// Use only the first N frames.
+    #[arg(long, value_name = "N")]
+    pub max_frames: Option<usize>,
+}
+
+/// Run the subcommand.
+pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
+    let settings = match &args.settings {
+        Some(path) => RunSettings::read(path)?,
+        None => RunSettings::default(),
+    };
+    if let Some(path) = &args.write_settings {
+        rdhslam::core::atomic::write_atomic(path, settings.to_yaml().as_bytes())
+            .with_context(|| format!("writing settings to {}", path.display()))?;
+    }
+    let mask = if args.no_thermal_mask {
+        MaskSource::None
+    } else if let Some(dir) = &args.mask_dir {
+        MaskSource::Files(dir.clone())
+    } else {
+        MaskSource::Thermal
+    };
+    let config = RunConfig {
+        sequence: args.sequence.clone(),
+        calibration: args.calibration.clone(),
+        settings,
+        mask,
+        deterministic: args.deterministic,
+        max_frames: args.max_frames,
+    };
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("tracking [{bar:40}] {pos}/{len} ({per_sec}, {eta} left)")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    };
+    let start = std::time::Instant::now();
+    let output = run_pipeline(&config, |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    report::write_outputs(&args.out, &config, &output, wall)?;
+    if !quiet {
+        let lost = output
+            .frames
+            .iter()
+            .filter(|f| f.slam.state == rdhslam::slam::TrackingState::Lost)
+            .count();
+        let tracking: Vec<f64> = output.frames.iter().map(|f| f.slam.ms_tracking()).collect();
+        let (median, mean) = report::median_mean(&tracking);
+        println!(
+            "{} frames, {} tracked, {lost} lost, {} keyframes; tracking {median:.1} ms median \
+             ({mean:.1} mean); {wall:.1} s in all",
+            output.frames.len(),
+            output.camera_trajectory.len(),
+            output.keyframe_trajectory.len(),
+        );
+        println!("wrote {}", args.out.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,335 @@
+//! The whole pipeline on a recorded or synthetic sequence: read each raw frame triple, register
+//! RGB and thermal into the depth camera's frame (`rdh-register`), find the people in the thermal
+//! image (`rdh-mask`), resample onto the ideal pinhole camera ([`undistort`]), and track with the
+//! SLAM core ([`crate::slam::SlamSystem`]) using only static pixels. Outputs (TUM trajectories,
+//! `run.json`) are written by [`report`].
+//!
+//! With the thermal mask off (`MaskSource::None`) the same code runs with no person pixels
+//! removed: the plain ORB-SLAM2-style baseline, never a weakened tracker.
+
+pub mod report;
+pub mod settings;
+pub mod undistort;
+
+use crate::slam::{FrameStats, MappingStats, Pinhole, SlamSystem};
+use anyhow::{bail, Context, Result};
+use rdh_core::sequence::read_gray_png;
+use rdh_core::{Rig, Sequence, SequenceOptions, Trajectory};
+use rdh_mask::{MaskSettings, Masker};
+use rdh_register::{RegisterOptions, Registrar};
+use settings::{RunSettings, UnknownPolicy};
+use std::path::{Path, PathBuf};
+use undistort::Undistorter;
+
+/// Where the person mask of each frame comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MaskSource {
+    /// No mask: every pixel is static (the plain baseline).
+    None,
+    /// Person masks computed from the thermal image.
+    Thermal,
+    /// Masks read from `DIR/<depth file stem>.png` (255 = person), e.g. a synthetic sequence's
+    /// true `mask/` folder, for ablations.
+    Files(PathBuf),
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    /// The sequence folder.
+    pub sequence: PathBuf,
+    /// The rig; `None` = `SEQUENCE/calibration.yaml`.
+    pub calibration: Option<PathBuf>,
+    /// Algorithm parameters.
+    pub settings: RunSettings,
+    /// Person masks.
+    pub mask: MaskSource,
+    /// Repeatable mode (local mapping synchronous); otherwise local mapping has its own thread.
+    pub deterministic: bool,
+    /// Use only the first N frames.
+    pub max_frames: Option<usize>,
+}
+
+/// Per-stage time of the Rust side of one frame, ms.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct PipelineTimes {
+    /// Reading and decoding the images.
+    pub ms_load: f64,
+    /// Registration into the depth frame.
+    pub ms_register: f64,
+    /// Person mask.
+    pub ms_mask: f64,
+    /// Resampling onto the pinhole camera.
+    pub ms_undistort: f64,
+}
+
+/// One frame's record.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct FrameRecord {
+    /// Index in the associated sequence.
+    pub index: usize,
+    /// Depth timestamp, seconds.
+    pub timestamp: f64,
+    /// Share of the depth frame masked as person.
+    pub person_share: f64,
+    /// Rust-side times.
+    pub times: PipelineTimes,
+    /// What the core did.
+    pub slam: FrameStats,
+}
+
+/// Everything a run produced.
+#[derive(Debug)]
+pub struct RunOutput {
+    /// Tracked frames with their final poses.
+    pub camera_trajectory: Trajectory,
+    /// Keyframes with their optimised poses.
+    pub keyframe_trajectory: Trajectory,
+    /// Per frame.
+    pub frames: Vec<FrameRecord>,
+    /// Local mapping counters.
+    pub mapping: MappingStats,
+    /// The rig used.
+    pub rig: Rig,
+    /// The calibration file used.
+    pub calibration: PathBuf,
+}
+
+/// The SLAM input built from one RDH frame.
+struct SlamInput {
+    gray: Vec<u8>,
+    depth: Vec<f32>,
+    /// Non-zero = no features (person, no colour, or excluded unknown).
+    mask: Vec<u8>,
+    person_pixels: usize,
+}
+
+/// Run the pipeline; `progress` is called after each frame with (done, total).
+pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result<RunOutput> {
+    let calibration = config
+        .calibration
+        .clone()
+        .unwrap_or_else(|| rdh_core::calibration::calibration_path(&config.sequence));
+    let rig = Rig::read(&calibration)
+        .with_context(|| format!("reading the rig calibration {}", calibration.display()))?;
+    let needs_thermal = config.mask == MaskSource::Thermal;
+    if needs_thermal && rig.thermal.is_none() {
+        bail!(
+            "{}: the rig has no thermal camera, so there is no thermal mask; run with \
+             --no-thermal-mask",
+            calibration.display()
+        );
+    }
+    let options = SequenceOptions {
+        require_thermal: needs_thermal,
+        ..SequenceOptions::default()
+    };
+    let sequence = Sequence::open(&config.sequence, &options)
+        .with_context(|| format!("opening sequence {}", config.sequence.display()))?;
+    if sequence.is_empty() {
+        bail!("{}: no associated frames", config.sequence.display());
+    }
+    let total = config
+        .max_frames
+        .map_or(sequence.len(), |n| n.min(sequence.len()));
+    let mut registrar = Registrar::new(&rig, &RegisterOptions::default())
+        .with_context(|| format!("{}: cannot register with this rig", calibration.display()))?;
+    let undistorter = Undistorter::new(&rig.depth)?;
+    let mut masker =
+        if needs_thermal {
+            let settings = MaskSettings {
+                unknown_policy: config.settings.unknown,
+                ..MaskSettings::default()
+            };
+            Some(Masker::new(&rig, &settings).with_context(|| {
+                format!("{}: cannot build the thermal mask", calibration.display())
+            })?)
+        } else {
+            None
+        };
+    let camera = Pinhole {
+        fx: rig.depth.fx,
+        fy: rig.depth.fy,
+        cx: rig.depth.cx,
+        cy: rig.depth.cy,
+    };
+    let (width, height) = (rig.depth.width, rig.depth.height);
+    let slam_settings = config
+        .settings
+        .slam_settings(camera, width, height, config.deterministic);
+    let mut slam = SlamSystem::new(&slam_settings)?;
+    let mut frames = Vec::with_capacity(total);
+    for index in 0..total {
+        let mut times = PipelineTimes::default();
+        let t = std::time::Instant::now();
+        let raw = sequence.load(index)?;
+        times.ms_load = ms(t);
+        let t = std::time::Instant::now();
+        let rdh = registrar
+            .register(&raw)
+            .with_context(|| format!("registering frame {index}"))?;
+        times.ms_register = ms(t);
+        let t = std::time::Instant::now();
+        let person = person_mask(config, &sequence, index, &rdh, &mut masker)?;
+        times.ms_mask = ms(t);
+        let t = std::time::Instant::now();
+        let input = slam_input(&rdh, person, config.settings.unknown, &undistorter)?;
+        times.ms_undistort = ms(t);
+        let stats = slam
+            .track(&input.gray, &input.depth, Some(&input.mask), raw.timestamp)
+            .with_context(|| format!("tracking frame {index}"))?;
+        frames.push(FrameRecord {
+            index,
+            timestamp: raw.timestamp,
+            person_share: input.person_pixels as f64 / (width * height) as f64,
+            times,
+            slam: stats,
+        });
+        progress(index + 1, total);
+    }
+    slam.finish().context("finishing local mapping")?;
+    Ok(RunOutput {
+        camera_trajectory: slam.camera_trajectory(),
+        keyframe_trajectory: slam.keyframe_trajectory(),
+        frames,
+        mapping: slam.mapping_stats(),
+        rig,
+        calibration,
+    })
+}
+
+fn ms(t: std::time::Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+/// Per depth pixel: 255 person, 128 unknown (no thermal coverage), 0 static; `None` = no mask.
+fn person_mask(
+    config: &RunConfig,
+    sequence: &Sequence,
+    index: usize,
+    rdh: &rdh_core::RdhFrame,
+    masker: &mut Option<Masker>,
+) -> Result<Option<Vec<u8>>> {
+    match &config.mask {
+        MaskSource::None => Ok(None),
+        MaskSource::Files(dir) => {
+            let stem = sequence.frames[index]
+                .depth
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let path = dir.join(format!("{stem}.png"));
+            let mask = read_gray_png(&path)?;
+            if (mask.width, mask.height) != (rdh.depth.width, rdh.depth.height) {
+                bail!(
+                    "{}: mask is {}x{}, the depth frame {}x{}",
+                    path.display(),
+                    mask.width,
+                    mask.height,
+                    rdh.depth.width,
+                    rdh.depth.height
+                );
+            }
+            Ok(Some(mask.data))
+        }
+        MaskSource::Thermal => {
+            let masker = masker
+                .as_mut()
+                .context("internal: thermal mask requested without a masker")?;
+            let m = masker
+                .compute(rdh)
+                .with_context(|| format!("thermal mask of frame {index}"))?;
+            Ok(Some(m.mask.data))
+        }
+    }
+}
+
+/// Edge of the window over which colour holes are filled and judged, pixels.
+const HOLE_WINDOW: i32 = 5;
+/// A pixel is usable when at least this share of its window has colour.
+const MIN_VALID_SHARE: f32 = 0.5;
+
+fn slam_input(
+    rdh: &rdh_core::RdhFrame,
+    person: Option<Vec<u8>>,
+    unknown: UnknownPolicy,
+    undistorter: &Undistorter,
+) -> Result<SlamInput> {
+    let (w, h) = (rdh.rgb.width, rdh.rgb.height);
+    let gray: Vec<f32> = rdh
+        .rgb
+        .data
+        .chunks_exact(3)
+        .zip(&rdh.rgb_valid.data)
+        .map(|(p, &v)| {
+            if v == 255 {
+                (0.299 * p[0] as f32) + (0.587 * p[1] as f32) + (0.114 * p[2] as f32)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let valid: Vec<f32> = rdh
+        .rgb_valid
+        .data
+        .iter()
+        .map(|&v| f32::from(v == 255))
+        .collect();
+    // Depth holes leave isolated pixels without colour; left black they would be corners, and
+    // masking each one would forbid almost every keypoint patch. Normalised convolution fills
+    // them from their neighbours; only areas mostly without colour are blocked.
+    let sum = box_mean(&gray, w, h)?;
+    let share = box_mean(&valid, w, h)?;
+    let mut gray_filled = vec![0u8; w * h];
+    let mut usable = vec![0u8; w * h];
+    for i in 0..w * h {
+        let g = if valid[i] > 0.0 {
+            gray[i]
+        } else if share[i] > 0.0 {
+            sum[i] / share[i]
+        } else {
+            0.0
+        };
+        gray_filled[i] = g.round().clamp(0.0, 255.0) as u8;
+        usable[i] = if share[i] >= MIN_VALID_SHARE { 255 } else { 0 };
+    }
+    let mut person_pixels = 0;
+    if let Some(person) = person {
+        for (u, &p) in usable.iter_mut().zip(&person) {
+            person_pixels += usize::from(p == 255);
+            if p == 255 || (p == 128 && unknown == UnknownPolicy::Exclude) {
+                *u = 0;
+            }
+        }
+    }
+    // The usable map (not the blocked one) is resampled: pixels mapped from outside the image
+    // come back 0, i.e. blocked.
+    let usable = undistorter.labels(usable)?;
+    Ok(SlamInput {
+        gray: undistorter.gray(gray_filled)?,
+        depth: undistorter.depth(rdh.depth.data.clone())?,
+        mask: usable.iter().map(|&v| 255 - v).collect(),
+        person_pixels,
+    })
+}
+
+/// Mean over a HOLE_WINDOW square (cv::blur, border reflected).
+fn box_mean(values: &[f32], w: usize, h: usize) -> Result<Vec<f32>> {
+    use opencv::core::{Mat, Point, Size, BORDER_REFLECT};
+    let src = rdh_core::Image::from_vec(w, h, 1, values.to_vec())?.to_mat()?;
+    let mut dst = Mat::default();
+    opencv::imgproc::blur(
+        &src,
+        &mut dst,
+        Size::new(HOLE_WINDOW, HOLE_WINDOW),
+        Point::new(-1, -1),
+        BORDER_REFLECT,
+    )
+    .context("cv::blur")?;
+    Ok(rdh_core::Image::<f32>::from_mat(&dst)?.data)
+}
+
+/// The TUM file names of a run folder.
+pub fn camera_trajectory_path(out: &Path) -> PathBuf {
+    out.join("CameraTrajectory.txt")
+}

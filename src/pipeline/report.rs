@@ -1,0 +1,107 @@
+//! The outputs of a run: `CameraTrajectory.txt` and `KeyFrameTrajectory.txt` (TUM,
+//! camera-to-world, the names ORB-SLAM2 uses) and `run.json` (settings, tracking states and
+//! counts per frame, local-mapping counters, median and mean time per stage). Each file is
+//! written to a temporary name and renamed.
+
+use super::{FrameRecord, RunConfig, RunOutput};
+use crate::slam::TrackingState;
+use anyhow::Result;
+use rdh_core::atomic::write_atomic;
+use rdh_core::tum::write_tum;
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// Median and mean of a list of times, ms.
+pub fn median_mean(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let median = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    (median, v.iter().sum::<f64>() / n as f64)
+}
+
+fn stage(frames: &[FrameRecord], f: impl Fn(&FrameRecord) -> f64) -> Value {
+    let values: Vec<f64> = frames.iter().map(f).collect();
+    let (median, mean) = median_mean(&values);
+    json!({ "median_ms": median, "mean_ms": mean })
+}
+
+/// The run.json document.
+pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
+    let frames = &output.frames;
+    let count = |s: TrackingState| frames.iter().filter(|f| f.slam.state == s).count();
+    let tracked: Vec<usize> = frames
+        .iter()
+        .filter(|f| f.slam.state == TrackingState::Ok)
+        .map(|f| f.index)
+        .collect();
+    let lost: Vec<usize> = frames
+        .iter()
+        .filter(|f| f.slam.state == TrackingState::Lost)
+        .map(|f| f.index)
+        .collect();
+    json!({
+        "sequence": config.sequence.display().to_string(),
+        "calibration": output.calibration.display().to_string(),
+        "mask": match &config.mask {
+            super::MaskSource::None => "none".to_owned(),
+            super::MaskSource::Thermal => "thermal".to_owned(),
+            super::MaskSource::Files(d) => format!("files:{}", d.display()),
+        },
+        "deterministic": config.deterministic,
+        "settings_yaml": config.settings.to_yaml(),
+        "frames": frames.len(),
+        "states": {
+            "ok": count(TrackingState::Ok),
+            "lost": count(TrackingState::Lost),
+            "not_initialized": count(TrackingState::NotInitialized),
+            "lost_frames": lost,
+        },
+        "tracked_frames": tracked.len(),
+        "keyframes_created": frames.iter().filter(|f| f.slam.keyframe).count(),
+        "keyframes_in_map": output.keyframe_trajectory.len(),
+        "map_points": frames.last().map_or(0, |f| f.slam.n_map_points),
+        "local_mapping": output.mapping,
+        "timing": {
+            "wall_s": wall_s,
+            "load": stage(frames, |f| f.times.ms_load),
+            "register": stage(frames, |f| f.times.ms_register),
+            "mask": stage(frames, |f| f.times.ms_mask),
+            "undistort": stage(frames, |f| f.times.ms_undistort),
+            "orb_extract": stage(frames, |f| f.slam.ms_extract),
+            "track_initial": stage(frames, |f| f.slam.ms_initial),
+            "track_local_map": stage(frames, |f| f.slam.ms_local_map),
+            "keyframe": stage(frames, |f| f.slam.ms_keyframe),
+            "tracking": stage(frames, |f| f.slam.ms_tracking()),
+            "local_mapping": stage(frames, |f| f.slam.ms_mapping),
+            "slam_total": stage(frames, |f| f.slam.ms_total),
+        },
+        "per_frame": frames,
+    })
+}
+
+/// Write the trajectories and run.json into `out` (created if needed).
+pub fn write_outputs(
+    out: &Path,
+    config: &RunConfig,
+    output: &RunOutput,
+    wall_s: f64,
+) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("cannot create output folder {}: {e}", out.display()))?;
+    write_tum(&out.join("CameraTrajectory.txt"), &output.camera_trajectory)?;
+    write_tum(
+        &out.join("KeyFrameTrajectory.txt"),
+        &output.keyframe_trajectory,
+    )?;
+    let text = serde_json::to_string_pretty(&run_json(config, output, wall_s))?;
+    write_atomic(&out.join("run.json"), text.as_bytes())?;
+    Ok(())
+}

@@ -1,0 +1,252 @@
+//! The settings file: the algorithm's parameters (the rig is in `calibration.yaml`), OpenCV
+//! FileStorage YAML with ORB-SLAM2's key names where they exist. Every key must be present and
+//! every value is checked; an error names the file and the key. `config/settings.yaml` holds the
+//! defaults with a comment on each key; [`RunSettings::to_yaml`] writes the same keys.
+
+use crate::slam::{OrbSettings, Pinhole, SlamSettings};
+use anyhow::{bail, Context, Result};
+use rdh_core::fs_yaml::Reader;
+use std::path::Path;
+
+pub use rdh_mask::UnknownPolicy;
+
+/// The settings-file spelling of an unknown-pixel policy.
+pub fn unknown_policy_name(p: UnknownPolicy) -> &'static str {
+    match p {
+        UnknownPolicy::Static => "static",
+        UnknownPolicy::Exclude => "exclude",
+        UnknownPolicy::GeometricCheck => "geometric_check",
+    }
+}
+
+/// Algorithm parameters that do not come from the rig.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunSettings {
+    /// ORB-SLAM2 `Camera.bf` (virtual baseline x fx, pixels x metres); 0 = 0.08 m x fx.
+    pub bf: f64,
+    /// ORB-SLAM2 `ThDepth`: close-point threshold in virtual baselines.
+    pub th_depth: f64,
+    /// ORB-SLAM2 `Camera.fps`: a keyframe is due at least this often (frames).
+    pub fps: i32,
+    /// ORB extractor (`ORBextractor.*`).
+    pub orb: OrbSettings,
+    /// Depth accepted as a measurement (`Depth.min`, `Depth.max`), metres.
+    pub min_depth: f64,
+    /// See `min_depth`.
+    pub max_depth: f64,
+    /// `Tracking.minInitPoints`.
+    pub min_init_points: i32,
+    /// `Tracking.bruteForceRatio`.
+    pub brute_force_ratio: f32,
+    /// `Tracking.minDistanceRejection` (the paper's 2x-minimum-distance rejection).
+    pub min_distance_rejection: bool,
+    /// `LocalMapping.bundleAdjustment`.
+    pub local_bundle_adjustment: bool,
+    /// `LocalMapping.keyframeCulling`.
+    pub keyframe_culling: bool,
+    /// `Mask.unknown`: how pixels outside the thermal view are used.
+    pub unknown: UnknownPolicy,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        Self {
+            bf: 0.0,
+            th_depth: 40.0,
+            fps: 30,
+            orb: OrbSettings::default(),
+            min_depth: 0.1,
+            max_depth: 8.0,
+            min_init_points: 500,
+            brute_force_ratio: 0.75,
+            min_distance_rejection: false,
+            local_bundle_adjustment: true,
+            keyframe_culling: true,
+            unknown: UnknownPolicy::Static,
+        }
+    }
+}
+
+impl RunSettings {
+    /// Read a settings file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read settings file {}", path.display()))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse the text of a settings file; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let r = Reader::open(text, path)?;
+        let int = |key: &str| -> Result<i32> {
+            let v = r.int(key)?;
+            i32::try_from(v).map_err(|_| r.bad(key, "out of range").into())
+        };
+        let unknown = match r.text("Mask.unknown")?.as_str() {
+            "static" => UnknownPolicy::Static,
+            "exclude" => UnknownPolicy::Exclude,
+            "geometric_check" => return Err(r
+                .bad(
+                    "Mask.unknown",
+                    "geometric_check is not implemented by the tracker yet; use static or exclude",
+                )
+                .into()),
+            other => {
+                return Err(r
+                    .bad(
+                        "Mask.unknown",
+                        format!("expected static or exclude, got {other:?}"),
+                    )
+                    .into())
+            }
+        };
+        let s = Self {
+            bf: r.real("Camera.bf")?,
+            th_depth: r.real("ThDepth")?,
+            fps: int("Camera.fps")?,
+            orb: OrbSettings {
+                n_features: int("ORBextractor.nFeatures")?,
+                scale_factor: r.real("ORBextractor.scaleFactor")?,
+                n_levels: int("ORBextractor.nLevels")?,
+                ini_fast_threshold: int("ORBextractor.iniThFAST")?,
+                min_fast_threshold: int("ORBextractor.minThFAST")?,
+                cell_size: int("ORBextractor.cellSize")?,
+            },
+            min_depth: r.real("Depth.min")?,
+            max_depth: r.real("Depth.max")?,
+            min_init_points: int("Tracking.minInitPoints")?,
+            brute_force_ratio: r.real("Tracking.bruteForceRatio")? as f32,
+            min_distance_rejection: r.flag("Tracking.minDistanceRejection")?,
+            local_bundle_adjustment: r.flag("LocalMapping.bundleAdjustment")?,
+            keyframe_culling: r.flag("LocalMapping.keyframeCulling")?,
+            unknown,
+        };
+        let bad =
+            |key: &str, m: &str| -> Result<Self> { bail!("{}: key `{key}`: {m}", path.display()) };
+        if s.bf < 0.0 {
+            return bad("Camera.bf", "must be >= 0 (0 = 0.08 m x fx)");
+        }
+        if s.th_depth <= 0.0 {
+            return bad("ThDepth", "must be > 0");
+        }
+        if s.fps < 1 {
+            return bad("Camera.fps", "must be >= 1");
+        }
+        if !(s.min_depth > 0.0 && s.max_depth > s.min_depth) {
+            return bad("Depth.max", "need 0 < Depth.min < Depth.max");
+        }
+        Ok(s)
+    }
+
+    /// The settings file text (FileStorage YAML, the same keys `parse` reads).
+    pub fn to_yaml(&self) -> String {
+        let b = |v: bool| i32::from(v);
+        format!(
+            "%YAML:1.0\n---\n\
+             # Virtual stereo baseline x fx (pixels x metres) of ORB-SLAM2's RGB-D model; 0 = 0.08 m x fx.\n\
+             Camera.bf: {:.6}\n\
+             # Points nearer than ThDepth baselines are close (new keyframe points, keyframe decision).\n\
+             ThDepth: {:.6}\n\
+             # A keyframe is made at least every Camera.fps frames while tracking needs one.\n\
+             Camera.fps: {}\n\
+             # ORB extractor: features per frame, pyramid scale and levels, FAST thresholds, cell edge (px).\n\
+             ORBextractor.nFeatures: {}\n\
+             ORBextractor.scaleFactor: {:.6}\n\
+             ORBextractor.nLevels: {}\n\
+             ORBextractor.iniThFAST: {}\n\
+             ORBextractor.minThFAST: {}\n\
+             ORBextractor.cellSize: {}\n\
+             # Depth accepted as a measurement, metres.\n\
+             Depth.min: {:.6}\n\
+             Depth.max: {:.6}\n\
+             # Depth-backed keypoints the first keyframe needs.\n\
+             Tracking.minInitPoints: {}\n\
+             # Reference-keyframe matching: ratio test, and the paper's 2x-minimum-distance rejection (0/1).\n\
+             Tracking.bruteForceRatio: {:.6}\n\
+             Tracking.minDistanceRejection: {}\n\
+             # Local mapping stages (0/1).\n\
+             LocalMapping.bundleAdjustment: {}\n\
+             LocalMapping.keyframeCulling: {}\n\
+             # Pixels the thermal camera does not see: static (use them) or exclude (no features).\n\
+             Mask.unknown: \"{}\"\n",
+            self.bf,
+            self.th_depth,
+            self.fps,
+            self.orb.n_features,
+            self.orb.scale_factor,
+            self.orb.n_levels,
+            self.orb.ini_fast_threshold,
+            self.orb.min_fast_threshold,
+            self.orb.cell_size,
+            self.min_depth,
+            self.max_depth,
+            self.min_init_points,
+            self.brute_force_ratio,
+            b(self.min_distance_rejection),
+            b(self.local_bundle_adjustment),
+            b(self.keyframe_culling),
+            unknown_policy_name(self.unknown),
+        )
+    }
+
+    /// The core's settings for an undistorted camera of this size.
+    pub fn slam_settings(
+        &self,
+        camera: Pinhole,
+        width: usize,
+        height: usize,
+        deterministic: bool,
+    ) -> SlamSettings {
+        let mut s = SlamSettings::for_camera(camera, width, height);
+        if self.bf > 0.0 {
+            s.bf = self.bf;
+        }
+        s.close_depth = self.th_depth * s.bf / camera.fx;
+        s.orb = self.orb;
+        s.min_depth = self.min_depth;
+        s.max_depth = self.max_depth;
+        s.min_init_points = self.min_init_points;
+        s.max_frames_between_keyframes = self.fps;
+        s.brute_force_ratio = self.brute_force_ratio;
+        s.min_distance_rejection = self.min_distance_rejection;
+        s.local_bundle_adjustment = self.local_bundle_adjustment;
+        s.keyframe_culling = self.keyframe_culling;
+        s.deterministic = deterministic;
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn written_settings_read_back_equal() {
+        let mut s = RunSettings::default();
+        s.orb.n_features = 1200;
+        s.unknown = UnknownPolicy::Exclude;
+        s.min_distance_rejection = true;
+        let back = RunSettings::parse(&s.to_yaml(), Path::new("s.yaml")).unwrap();
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn missing_and_bad_keys_are_named() {
+        let text = RunSettings::default()
+            .to_yaml()
+            .replace("ThDepth: 40.000000\n", "");
+        let e = RunSettings::parse(&text, Path::new("s.yaml")).unwrap_err();
+        assert!(format!("{e:#}").contains("ThDepth"), "{e:#}");
+        let text = RunSettings::default()
+            .to_yaml()
+            .replace("Camera.fps: 30", "Camera.fps: 0");
+        let e = RunSettings::parse(&text, Path::new("s.yaml")).unwrap_err();
+        assert!(format!("{e:#}").contains("Camera.fps"), "{e:#}");
+    }
+
+    #[test]
+    fn shipped_settings_file_is_the_defaults() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/settings.yaml");
+        assert_eq!(RunSettings::read(&path).unwrap(), RunSettings::default());
+    }
+}

@@ -1,0 +1,314 @@
+//! The SLAM core (C++: map, tracker, local mapping) behind a safe handle.
+//!
+//! Model: ORB-SLAM2's RGB-D pipeline written here (see `cpp/include/rdh/tracking/tracker.h` and
+//! `cpp/include/rdh/mapping/local_mapping.h`): ORB features only on unmasked pixels, motion-model
+//! / reference-keyframe / local-map tracking with Ceres pose optimisation, keyframes with points
+//! from depth, local mapping (point culling, fusion, local bundle adjustment, keyframe culling)
+//! run synchronously after each keyframe, so a run is repeatable. Images handed to
+//! [`SlamSystem::track`] must be undistorted (pinhole) and of the settings' size.
+
+use super::orb::OrbSettings;
+use super::pose::{from_vector, Pinhole};
+use super::SlamError;
+use crate::ffi;
+use rdh_core::{StampedPose, Trajectory};
+
+/// Settings of the core; defaults are ORB-SLAM2's RGB-D ones (see the settings file docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlamSettings {
+    /// The undistorted camera the images are in.
+    pub camera: Pinhole,
+    /// Image width, pixels.
+    pub width: usize,
+    /// Image height, pixels.
+    pub height: usize,
+    /// Virtual stereo baseline x fx (ORB-SLAM2's `Camera.bf`), pixels x metres.
+    pub bf: f64,
+    /// Smallest depth accepted as a measurement, metres.
+    pub min_depth: f64,
+    /// Largest depth accepted as a measurement, metres.
+    pub max_depth: f64,
+    /// Close-point threshold (ORB-SLAM2's `ThDepth` x baseline), metres.
+    pub close_depth: f64,
+    /// ORB extractor.
+    pub orb: OrbSettings,
+    /// Depth-backed keypoints needed to initialise the map.
+    pub min_init_points: i32,
+    /// A keyframe is due after at most this many frames (ORB-SLAM2: `Camera.fps`).
+    pub max_frames_between_keyframes: i32,
+    /// ... and not before this many.
+    pub min_frames_between_keyframes: i32,
+    /// Ratio test of the brute-force matching against the reference keyframe.
+    pub brute_force_ratio: f32,
+    /// The paper's rejection of brute-force matches beyond twice the minimum distance.
+    pub min_distance_rejection: bool,
+    /// Local bundle adjustment on.
+    pub local_bundle_adjustment: bool,
+    /// Keyframe culling on.
+    pub keyframe_culling: bool,
+    /// Repeatable mode (local mapping synchronous, single-threaded Ceres); otherwise local
+    /// mapping runs in its own thread.
+    pub deterministic: bool,
+}
+
+impl SlamSettings {
+    /// ORB-SLAM2's RGB-D defaults for a camera: `bf` = 0.08 m x fx (a Kinect-like virtual
+    /// baseline), `ThDepth` 40 baselines, keyframes at least every 30 frames.
+    pub fn for_camera(camera: Pinhole, width: usize, height: usize) -> Self {
+        let baseline = 0.08;
+        Self {
+            camera,
+            width,
+            height,
+            bf: baseline * camera.fx,
+            min_depth: 0.1,
+            max_depth: 8.0,
+            close_depth: 40.0 * baseline,
+            orb: OrbSettings::default(),
+            min_init_points: 500,
+            max_frames_between_keyframes: 30,
+            min_frames_between_keyframes: 0,
+            brute_force_ratio: 0.75,
+            min_distance_rejection: false,
+            local_bundle_adjustment: true,
+            keyframe_culling: true,
+            deterministic: true,
+        }
+    }
+}
+
+/// Tracking state of a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum TrackingState {
+    /// No map yet (too little depth so far).
+    NotInitialized,
+    /// Tracked.
+    Ok,
+    /// Not tracked; the frame is left out of the trajectory.
+    Lost,
+}
+
+/// Which initial tracking gave the frame its pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum TrackingMethod {
+    /// Not tracked.
+    None,
+    /// Constant-velocity prediction, last frame's points by projection.
+    MotionModel,
+    /// Brute-force matching against the reference keyframe.
+    ReferenceKeyframe,
+    /// This frame started the map.
+    Initialisation,
+}
+
+/// What tracking one frame did, with per-stage times.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct FrameStats {
+    /// State after the frame.
+    pub state: TrackingState,
+    /// A keyframe was made from it.
+    pub keyframe: bool,
+    /// The initial tracking that worked.
+    pub method: TrackingMethod,
+    /// ORB keypoints.
+    pub n_features: i32,
+    /// Keypoints with depth.
+    pub n_with_depth: i32,
+    /// Matches of the initial tracking.
+    pub n_initial_matches: i32,
+    /// Matches added from the local map.
+    pub n_local_matches: i32,
+    /// Final pose inliers.
+    pub n_inliers: i32,
+    /// Keyframes in the map after the frame.
+    pub n_keyframes: i32,
+    /// Map points after the frame.
+    pub n_map_points: i32,
+    /// ORB extraction, ms.
+    pub ms_extract: f64,
+    /// Motion-model / reference-keyframe tracking, ms.
+    pub ms_initial: f64,
+    /// Local-map tracking, ms.
+    pub ms_local_map: f64,
+    /// Keyframe decision and creation, ms.
+    pub ms_keyframe: f64,
+    /// Local mapping after a new keyframe, ms.
+    pub ms_mapping: f64,
+    /// The whole call, ms.
+    pub ms_total: f64,
+}
+
+impl FrameStats {
+    /// Tracking time proper: the whole call minus local mapping (which runs in its own thread
+    /// in ORB-SLAM2 and here synchronously only for repeatability).
+    pub fn ms_tracking(&self) -> f64 {
+        self.ms_total - self.ms_mapping
+    }
+}
+
+/// Local mapping counters.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct MappingStats {
+    /// Keyframes processed.
+    pub keyframes_processed: i64,
+    /// Recent points culled.
+    pub points_culled: i64,
+    /// Points fused with neighbours.
+    pub points_fused: i64,
+    /// Keyframes culled as redundant.
+    pub keyframes_culled: i64,
+    /// Local bundle adjustments solved.
+    pub bundle_adjustments: i64,
+    /// Local bundle adjustments Ceres could not solve (map kept as it was).
+    pub bundle_adjustment_failures: i64,
+    /// Observations dropped as BA outliers.
+    pub ba_outliers_removed: i64,
+    /// Time in local BA, ms.
+    pub ms_bundle_adjustment: f64,
+}
+
+/// The SLAM core.
+pub struct SlamSystem {
+    /// Never null: set from a successful `new_slam_system`.
+    inner: cxx::UniquePtr<ffi::SlamSystem>,
+    settings: SlamSettings,
+}
+
+impl std::fmt::Debug for SlamSystem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SlamSystem")
+            .field("settings", &self.settings)
+            .finish_non_exhaustive()
+    }
+}
+
+impl SlamSystem {
+    /// A new system. Errors: bad settings (the message names the value).
+    pub fn new(settings: &SlamSettings) -> Result<Self, SlamError> {
+        let size = |v: usize, what: &str| {
+            i32::try_from(v)
+                .map_err(|_| SlamError::InvalidArgument(format!("image {what} {v} is too large")))
+        };
+        let s = ffi::SlamSettings {
+            camera: (&settings.camera).into(),
+            width: size(settings.width, "width")?,
+            height: size(settings.height, "height")?,
+            bf: settings.bf,
+            min_depth: settings.min_depth,
+            max_depth: settings.max_depth,
+            close_depth: settings.close_depth,
+            orb: (&settings.orb).into(),
+            min_init_points: settings.min_init_points,
+            max_frames_between_keyframes: settings.max_frames_between_keyframes,
+            min_frames_between_keyframes: settings.min_frames_between_keyframes,
+            brute_force_ratio: settings.brute_force_ratio,
+            min_distance_rejection: settings.min_distance_rejection,
+            local_bundle_adjustment: settings.local_bundle_adjustment,
+            keyframe_culling: settings.keyframe_culling,
+            deterministic: settings.deterministic,
+        };
+        let inner = ffi::new_slam_system(&s)?;
+        if inner.is_null() {
+            return Err(SlamError::Backend(
+                "new_slam_system returned no system".to_owned(),
+            ));
+        }
+        Ok(Self {
+            inner,
+            settings: *settings,
+        })
+    }
+
+    /// The settings it runs with.
+    pub fn settings(&self) -> &SlamSettings {
+        &self.settings
+    }
+
+    /// Track one frame: row-major grey image and depth in metres (0 = none) of the settings'
+    /// size; `mask` `None` or the same size (non-zero = no features there).
+    pub fn track(
+        &mut self,
+        gray: &[u8],
+        depth_m: &[f32],
+        mask: Option<&[u8]>,
+        timestamp: f64,
+    ) -> Result<FrameStats, SlamError> {
+        let s = self
+            .inner
+            .pin_mut()
+            .track(gray, depth_m, mask.unwrap_or(&[]), timestamp)?;
+        Ok(FrameStats {
+            state: match s.state {
+                0 => TrackingState::NotInitialized,
+                1 => TrackingState::Ok,
+                _ => TrackingState::Lost,
+            },
+            keyframe: s.keyframe,
+            method: match s.method {
+                1 => TrackingMethod::MotionModel,
+                2 => TrackingMethod::ReferenceKeyframe,
+                3 => TrackingMethod::Initialisation,
+                _ => TrackingMethod::None,
+            },
+            n_features: s.n_features,
+            n_with_depth: s.n_with_depth,
+            n_initial_matches: s.n_initial_matches,
+            n_local_matches: s.n_local_matches,
+            n_inliers: s.n_inliers,
+            n_keyframes: s.n_keyframes,
+            n_map_points: s.n_map_points,
+            ms_extract: s.ms_extract,
+            ms_initial: s.ms_initial,
+            ms_local_map: s.ms_local_map,
+            ms_keyframe: s.ms_keyframe,
+            ms_mapping: s.ms_mapping,
+            ms_total: s.ms_total,
+        })
+    }
+
+    /// Wait until local mapping has processed every keyframe (threaded mode; immediate in
+    /// deterministic mode). Errors: local mapping failed.
+    pub fn finish(&mut self) -> Result<(), SlamError> {
+        self.inner.pin_mut().finish()?;
+        Ok(())
+    }
+
+    /// The tracked frames with their latest poses (lost frames left out). Call
+    /// [`SlamSystem::finish`] first in threaded mode for the final poses.
+    pub fn camera_trajectory(&self) -> Trajectory {
+        to_trajectory(self.inner.camera_trajectory())
+    }
+
+    /// The keyframes in the map with their optimised poses.
+    pub fn keyframe_trajectory(&self) -> Trajectory {
+        to_trajectory(self.inner.keyframe_trajectory())
+    }
+
+    /// Local mapping counters so far.
+    pub fn mapping_stats(&self) -> MappingStats {
+        let c = self.inner.mapping_counters();
+        MappingStats {
+            keyframes_processed: c.keyframes_processed,
+            points_culled: c.points_culled,
+            points_fused: c.points_fused,
+            keyframes_culled: c.keyframes_culled,
+            bundle_adjustments: c.bundle_adjustments,
+            bundle_adjustment_failures: c.bundle_adjustment_failures,
+            ba_outliers_removed: c.ba_outliers_removed,
+            ms_bundle_adjustment: c.ms_bundle_adjustment,
+        }
+    }
+}
+
+fn to_trajectory(poses: Vec<ffi::SlamPose>) -> Trajectory {
+    Trajectory::new(
+        poses
+            .iter()
+            .filter(|p| p.tracked)
+            .map(|p| StampedPose {
+                timestamp: p.timestamp,
+                world_from_cam: from_vector(&p.cam_from_world).inverse(),
+            })
+            .collect(),
+    )
+}

@@ -1,0 +1,210 @@
+//! End-to-end runs of `rdhslam run` (registration, thermal mask, tracking, local mapping) on
+//! synthetic sequences rendered by `rdhslam synth` (exact ground truth) and on the real 7-Scenes
+//! frames, evaluated with SE(3)-aligned ATE.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use rdhslam::core::real_data::require_shared_data_dir;
+use rdhslam::core::tum::read_tum;
+use rdhslam::core::{Distortion, PinholeCamera, Pose, Rig};
+use rdhslam::eval::{ape, AlignMode, ApeOptions};
+use std::path::Path;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
+const FRAMES: &str = "100";
+
+fn rdhslam(args: &[&str]) -> std::process::Output {
+    let out = Command::new(BIN).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "rdhslam {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn synth(dir: &Path, preset: &str) {
+    rdhslam(&[
+        "synth",
+        dir.to_str().unwrap(),
+        "--preset",
+        preset,
+        "--frames",
+        FRAMES,
+        "-q",
+    ]);
+}
+
+fn ate(gt: &Path, est: &Path) -> (f64, usize) {
+    let options = ApeOptions {
+        align: AlignMode::Se3,
+        ..ApeOptions::default()
+    };
+    let r = ape(&read_tum(gt).unwrap(), &read_tum(est).unwrap(), &options).unwrap();
+    (r.stats.rmse, r.num_associated)
+}
+
+fn run_json(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("static");
+    synth(&seq, "static");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    rdhslam(&[
+        "run",
+        seq.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--deterministic",
+        "-q",
+    ]);
+    let (rmse, n) = ate(
+        &seq.join("groundtruth.txt"),
+        &a.join("CameraTrajectory.txt"),
+    );
+    let j = run_json(&a);
+    println!(
+        "static: ATE RMSE {:.2} cm over {n} frames, {} keyframes, tracking median {:.1} ms",
+        rmse * 100.0,
+        j["keyframes_in_map"],
+        j["timing"]["tracking"]["median_ms"].as_f64().unwrap()
+    );
+    assert_eq!(n, 100, "every frame tracked");
+    assert!(rmse <= 0.015, "ATE RMSE {rmse} m");
+    assert_eq!(j["states"]["lost"], 0);
+    rdhslam(&[
+        "run",
+        seq.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--deterministic",
+        "-q",
+    ]);
+    let ta = std::fs::read_to_string(a.join("CameraTrajectory.txt")).unwrap();
+    let tb = std::fs::read_to_string(b.join("CameraTrajectory.txt")).unwrap();
+    assert_eq!(ta, tb, "two deterministic runs differ");
+}
+
+#[test]
+fn walking_xyz_with_thermal_mask_within_2_5_cm_and_not_worse_than_without() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("walking");
+    synth(&seq, "walking_xyz");
+    let (masked, plain) = (dir.path().join("masked"), dir.path().join("plain"));
+    let (s, m) = (seq.to_str().unwrap(), masked.to_str().unwrap());
+    rdhslam(&["run", s, m, "--deterministic", "-q"]);
+    let p = plain.to_str().unwrap();
+    rdhslam(&["run", s, p, "--deterministic", "--no-thermal-mask", "-q"]);
+    let gt = seq.join("groundtruth.txt");
+    let (m, nm) = ate(&gt, &masked.join("CameraTrajectory.txt"));
+    let (p, np) = ate(&gt, &plain.join("CameraTrajectory.txt"));
+    let share: f64 = run_json(&masked)["per_frame"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["person_share"].as_f64().unwrap())
+        .sum::<f64>()
+        / 100.0;
+    println!(
+        "walking_xyz: masked ATE {:.2} cm ({nm} frames), unmasked {:.2} cm ({np} frames), \
+         ratio {:.2}; mean person share {:.1}%",
+        m * 100.0,
+        p * 100.0,
+        p / m,
+        share * 100.0
+    );
+    assert_eq!(nm, 100);
+    assert!(m <= 0.025, "masked ATE RMSE {m} m");
+    // The people cover a few per cent of this preset's frames, so the robust tracker copes
+    // without the mask too; the mask must not make it worse.
+    assert!(m <= 1.25 * p, "masked {m} m vs unmasked {p} m");
+}
+
+#[test]
+#[ignore = "needs real data in ../shared/data or $RDH_DATA_DIR"]
+fn seven_scenes_through_the_cli_tracks_all_frames_within_3_cm() {
+    let root = require_shared_data_dir().join("7scenes-50");
+    let dir = tempfile::tempdir().unwrap();
+    // 7-Scenes' depth is registered to colour: one pinhole camera, no distortion, no thermal.
+    let cam = PinholeCamera::new(
+        640,
+        480,
+        [585.0, 585.0, 320.0, 240.0],
+        Distortion::default(),
+    );
+    let rig = Rig {
+        depth: cam,
+        depth_factor: 1000.0,
+        rgb: cam,
+        rgb_from_depth: Pose::identity(),
+        thermal: None,
+    };
+    let calib = dir.path().join("calibration.yaml");
+    rig.write(&calib).unwrap();
+    let out = dir.path().join("run");
+    let args = [
+        "run",
+        root.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--calibration",
+        calib.to_str().unwrap(),
+    ];
+    // Without --deterministic local mapping runs in its own thread. Without thermal the
+    // thermal mask is impossible, and the error says what to do.
+    let refused = Command::new(BIN).args(args).output().unwrap();
+    assert!(!refused.status.success());
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        e.contains("no thermal camera") && e.contains("--no-thermal-mask"),
+        "{e}"
+    );
+    rdhslam(&[&args[..], &["--no-thermal-mask", "-q"]].concat());
+    let (rmse, n) = ate(
+        &root.join("groundtruth.txt"),
+        &out.join("CameraTrajectory.txt"),
+    );
+    println!(
+        "7-Scenes via CLI: ATE RMSE {:.2} cm over {n} frames",
+        rmse * 100.0
+    );
+    assert_eq!(n, 50);
+    assert!(rmse <= 0.03, "ATE RMSE {rmse} m");
+    assert!(out.join("KeyFrameTrajectory.txt").exists());
+}
+
+#[test]
+fn missing_sequence_and_bad_settings_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope");
+    let out = Command::new(BIN)
+        .args([
+            "run",
+            missing.to_str().unwrap(),
+            dir.path().join("o").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("nope") && e.contains("calibration.yaml"), "{e}");
+    let settings = dir.path().join("settings.yaml");
+    std::fs::write(&settings, "%YAML:1.0\nThDepth: 40\n").unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "run",
+            missing.to_str().unwrap(),
+            dir.path().join("o").to_str().unwrap(),
+            "--settings",
+            settings.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("settings.yaml") && e.contains("missing key"),
+        "{e}"
+    );
+}
