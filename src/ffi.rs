@@ -310,7 +310,8 @@ mod bridge {
         state: i32,
         /// A keyframe was made from this frame.
         keyframe: bool,
-        /// Initial tracking used: 0 none, 1 motion model, 2 reference keyframe, 3 initialisation.
+        /// Initial tracking used: 0 none, 1 motion model, 2 reference keyframe, 3 initialisation,
+        /// 4 relocalisation.
         method: i32,
         /// ORB keypoints.
         n_features: i32,

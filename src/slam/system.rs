@@ -99,6 +99,8 @@ pub enum TrackingMethod {
     ReferenceKeyframe,
     /// This frame started the map.
     Initialisation,
+    /// Found again after being lost (brute force against the newest keyframes).
+    Relocalisation,
 }
 
 /// What tracking one frame did, with per-stage times.
@@ -248,6 +250,7 @@ impl SlamSystem {
                 1 => TrackingMethod::MotionModel,
                 2 => TrackingMethod::ReferenceKeyframe,
                 3 => TrackingMethod::Initialisation,
+                4 => TrackingMethod::Relocalisation,
                 _ => TrackingMethod::None,
             },
             n_features: s.n_features,

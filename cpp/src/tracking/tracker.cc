@@ -30,6 +30,7 @@ constexpr int kMinLocalInliers = 30;
 constexpr int kMaxLocalKeyframes = 80;
 constexpr double kLastFrameRadius = 7.0;
 constexpr double kLocalMapRadius = 3.0;
+constexpr std::size_t kRelocalisationCandidates = 10;
 
 }  // namespace
 
@@ -96,6 +97,9 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     if (state_ == TrackingState::Ok && has_velocity_) ok = track_motion_model(stats);
     if (ok) {
       stats.method = 1;
+    } else if (state_ == TrackingState::Lost) {
+      ok = relocalise(stats);
+      if (ok) stats.method = 4;
     } else {
       ok = track_reference_keyframe(stats);
       if (ok) stats.method = 2;
@@ -260,6 +264,23 @@ bool Tracker::track_reference_keyframe(TrackStats& stats) {
   return inliers >= kMinInitialInliers;
 }
 
+bool Tracker::relocalise(TrackStats& stats) {
+  // Without place recognition (issue 7) the candidates are the newest keyframes: a camera lost
+  // among people usually comes back to a view it recently mapped.
+  std::vector<map::Id> candidates;
+  for (auto it = map_.keyframes().rbegin();
+       it != map_.keyframes().rend() && candidates.size() < kRelocalisationCandidates; ++it) {
+    if (!it->second.bad) candidates.push_back(it->first);
+  }
+  const map::Id lost_reference = reference_;
+  for (map::Id id : candidates) {
+    reference_ = id;
+    if (track_reference_keyframe(stats)) return true;
+  }
+  reference_ = lost_reference;
+  return false;
+}
+
 void Tracker::update_local_map() {
   // Keyframes that see the frame's points, by how many they see.
   std::map<map::Id, int> counts;
@@ -335,7 +356,9 @@ bool Tracker::need_keyframe() const {
   const map::KeyFrame* ref = map_.keyframe(reference_);
   if (ref == nullptr) return true;
   const std::size_t n_kf = map_.good_keyframes();
-  const std::size_t min_obs = n_kf <= 2 ? 2 : 3;
+  // ORB-SLAM2 asks for 2 (3) observations with a depth-backed one counting twice; in
+  // keyframes that is 1 (2).
+  const std::size_t min_obs = n_kf <= 2 ? 1 : 2;
   int ref_matches = 0;
   for (map::Id pid : ref->points) {
     const map::MapPoint* mp = map_.point(pid);

@@ -294,6 +294,25 @@ fn refine(
     Ok((!moved_too_far).then_some(out))
 }
 
+/// The corners form a smooth grid: along every row and column, each corner is near the
+/// midpoint of its two neighbours (perspective and lens distortion change the spacing only
+/// gradually; within 40% of the local spacing). Rejects detections that skipped a row or took
+/// the plate's outer edge for a corner (seen on steeply tilted hollow boards).
+pub fn is_regular_grid(board: &Board, corners: &[Point2<f64>]) -> bool {
+    let at = |r: usize, c: usize| corners[r * board.cols + c];
+    let ok = |a: Point2<f64>, b: Point2<f64>, c: Point2<f64>| {
+        let spacing = 0.5 * ((b - a).norm() + (c - b).norm());
+        (a.coords + c.coords - 2.0 * b.coords).norm() <= 0.4 * spacing
+    };
+    let rows_ok = (0..board.rows).all(|r| {
+        (1..board.cols.saturating_sub(1)).all(|c| ok(at(r, c - 1), at(r, c), at(r, c + 1)))
+    });
+    let cols_ok = (0..board.cols).all(|c| {
+        (1..board.rows.saturating_sub(1)).all(|r| ok(at(r - 1, c), at(r, c), at(r + 1, c)))
+    });
+    corners.len() == board.len() && rows_ok && cols_ok
+}
+
 fn inside(gray: &Image<u8>, corners: &[Point2<f64>]) -> bool {
     corners.iter().all(|p| {
         p.x >= 0.0
@@ -334,7 +353,7 @@ pub fn detect_board(
         let Some(points) = refine(&original, board, unscaled(&corners, scale), options)? else {
             return Ok(None);
         };
-        if !inside(gray, &points) {
+        if !inside(gray, &points) || !is_regular_grid(board, &points) {
             return Ok(None);
         }
         Ok(Some(Detection {

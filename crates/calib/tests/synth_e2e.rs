@@ -1,14 +1,12 @@
 //! End to end on a calibration set rendered by `rdh-synth` (the heated hollow chessboard seen
 //! by the IR, RGB and thermal cameras of the paper's rig, with the true rig in `truth.yaml` and
-//! the true corner pixels of every view): folders -> detection -> calibration -> files.
+//! the true corner pixels of every view): folders -> detection -> calibration -> files, checked
+//! against the issue's thresholds with every parameter estimated from the images.
 //!
-//! The set's views are placed for the narrow thermal camera (board 0.75–1.25 m in front of it),
-//! so in the IR and RGB images every board sits in the central fifth of the image. That pins
-//! the extrinsics down well but not the IR and RGB intrinsics (OpenCV's own standard deviations
-//! on such a set are several percent in focal length and 10–20 px in principal point), so the
-//! issue's thresholds are asserted here on the extrinsics with the intrinsics given (the usual
-//! workflow with per-camera intrinsic sessions), and the intrinsics estimated from the set are
-//! checked against OpenCV's uncertainty instead.
+//! The set has synchronous views (the board inside all three images; the narrow thermal camera
+//! keeps them central in the wide IR and RGB images) and per-camera views (the board waved in
+//! front of one camera alone, reaching its corners and edges, tilted 15–45°). Each camera's
+//! intrinsics come from all its views; the extrinsics only from the synchronous ones.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use nalgebra::Point2;
@@ -37,16 +35,19 @@ fn rms(a: &[Point2<f64>], b: &[[f64; 2]]) -> f64 {
 }
 
 #[test]
-fn rendered_calibration_set_gives_the_true_extrinsics() {
+fn rendered_calibration_set_gives_the_true_rig() {
     let dir = tempfile::tempdir().unwrap();
     // White-hot thermal: its grey pattern is inverted with respect to the visible one.
     let config = CalibrationConfig {
         views: 16,
+        solo_views: [120, 30, 120],
         scale: 0.75,
         polarity: ThermalPolarity::WhiteHot,
         ..CalibrationConfig::default()
     };
+    let start = std::time::Instant::now();
     let truth_views = write_calibration_set(&config, dir.path(), false, &|_| {}).unwrap();
+    eprintln!("rendered in {:.1} s", start.elapsed().as_secs_f64());
     let truth = Rig::read(&dir.path().join("truth.yaml")).unwrap();
     let truth_thermal = truth.thermal.unwrap();
 
@@ -56,43 +57,73 @@ fn rendered_calibration_set_gives_the_true_extrinsics() {
         CameraSource::new("thermal", dir.path().join("thermal")),
     ])
     .unwrap();
-    assert_eq!(set.names.len(), 16);
+    assert_eq!(set.names.len(), 16 + 120 + 30 + 120);
     let options = CalibOptions::default();
-    let mut observations = detect_views(&set, &options, &mut |_| {}).unwrap();
-
-    // 1. Intrinsics estimated from the set.
+    let observations = detect_views(&set, &options, &mut |_| {}).unwrap();
     let cal = calibrate(&set.names, &observations, &options).unwrap();
-    eprintln!("{}", cal.table());
+    eprintln!(
+        "detected and calibrated in {:.1} s\n{}",
+        start.elapsed().as_secs_f64(),
+        cal.table()
+    );
+
+    // 1. Intrinsics: focal lengths within 0.5%, principal points within 2 px, RMS under 0.5 px.
     let true_cams = [truth.depth, truth.rgb, truth_thermal.camera];
-    for (cam, t) in cal.cameras.iter().zip(&true_cams) {
+    for (c, (cam, t)) in cal.cameras.iter().zip(&true_cams).enumerate() {
+        let k = &cam.camera;
+        let (dfx, dfy) = (100.0 * (k.fx - t.fx) / t.fx, 100.0 * (k.fy - t.fy) / t.fy);
+        let (dcx, dcy) = (k.cx - t.cx, k.cy - t.cy);
+        eprintln!(
+            "{}: {} views, fx {dfx:+.3}% fy {dfy:+.3}%, cx {dcx:+.2} cy {dcy:+.2} px \
+             (OpenCV sd {:.2?}), k1 {:+.4} vs {:+.4}, k2 {:+.4} vs {:+.4}, RMS {:.3} px",
+            cam.name,
+            cam.used(),
+            cam.std_dev,
+            k.distortion.k1,
+            t.distortion.k1,
+            k.distortion.k2,
+            t.distortion.k2,
+            cam.rms
+        );
+        // Every view showing the camera the board is found.
         assert!(
-            cam.used() >= 14,
+            cam.used() >= 16 + config.solo_views[c] - 1,
             "{}: only {} views found",
             cam.name,
             cam.used()
         );
-        assert!(cam.rms < 0.5, "{}: RMS {}", cam.name, cam.rms);
-        let k = &cam.camera;
-        let dev = [k.fx - t.fx, k.fy - t.fy, k.cx - t.cx, k.cy - t.cy];
-        eprintln!(
-            "{}: error fx fy cx cy {dev:.2?} px, OpenCV sd {:.2?}",
-            cam.name, cam.std_dev
+        assert!(
+            dfx.abs() < 0.5 && dfy.abs() < 0.5,
+            "{}: focal off by {dfx}% / {dfy}%",
+            cam.name
         );
-        for (d, sd) in dev.iter().zip(&cam.std_dev) {
-            assert!(
-                d.abs() < 3.0 * sd,
-                "{}: error {dev:?} vs sd {:?}",
-                cam.name,
-                cam.std_dev
-            );
-        }
+        assert!(
+            dcx.abs() < 2.0 && dcy.abs() < 2.0,
+            "{}: principal point off by {dcx} / {dcy} px",
+            cam.name
+        );
+        assert!(cam.rms < 0.5, "{}: RMS {}", cam.name, cam.rms);
     }
-    // Every detected corner is where the renderer put it, and in every view the three cameras
-    // number the corners the same way (the 180° ambiguity resolved on real renders).
-    for (v, tv) in truth_views.iter().enumerate() {
+
+    // Every detected corner is where the renderer put it, and in every synchronous view the
+    // three cameras number the corners the same way (the 180° ambiguity resolved on renders).
+    for tv in &truth_views {
+        let v = set
+            .names
+            .iter()
+            .position(|n| format!("{n}.png") == tv.name)
+            .unwrap();
         let mut reversed = None;
         for (c, cam) in cal.cameras.iter().enumerate() {
             let view = &cam.views[v];
+            let shown = tv.cameras.contains(&cam.name);
+            assert_eq!(
+                view.state == ViewState::Missing,
+                !shown,
+                "{} view {}",
+                cam.name,
+                tv.name
+            );
             if view.state != ViewState::Used {
                 continue;
             }
@@ -102,8 +133,9 @@ fn rendered_calibration_set_gives_the_true_extrinsics() {
             let flipped = rms(&cal.board.reversed(corners), t);
             assert!(
                 straight.min(flipped) < 0.6,
-                "{} view {v}: {straight} / {flipped} px",
-                cam.name
+                "{} view {}: {straight} / {flipped} px",
+                cam.name,
+                tv.name
             );
             let r = flipped < straight;
             if c == 0 {
@@ -112,29 +144,34 @@ fn rendered_calibration_set_gives_the_true_extrinsics() {
                 assert_eq!(
                     Some(r),
                     reversed,
-                    "{} view {v}: corner order differs from ir",
-                    cam.name
+                    "{} view {}: corner order differs from ir",
+                    cam.name,
+                    tv.name
                 );
             }
         }
     }
 
-    // 2. The issue's thresholds on the extrinsics, intrinsics given.
-    for (obs, t) in observations.iter_mut().zip(&true_cams) {
-        obs.known = Some(*t);
-    }
-    let cal = calibrate(&set.names, &observations, &options).unwrap();
+    // 2. Extrinsics from the synchronous views only: translation within 3 mm, rotation within
+    // 0.2°, RMS under 0.5 px.
     for (pair, want) in cal
         .pairs
         .iter()
         .zip([truth.rgb_from_depth, truth_thermal.thermal_from_depth])
     {
         let (dt, dr) = errors(&pair.refined, &want);
+        let (ct, cr) = errors(&pair.combined, &want);
         eprintln!(
-            "{}: {dt:.2} mm, {dr:.3}°, RMS {:.3} px, {} of {} views",
+            "{}: {dt:.2} mm, {dr:.3}° (eq. 7-8 {ct:.2} mm, {cr:.3}°), RMS {:.3} px, {} of {} views",
             pair.name,
             pair.rms,
             pair.inlier.iter().filter(|k| **k).count(),
+            pair.shared()
+        );
+        assert!(
+            pair.shared() <= 16,
+            "{}: {} shared views",
+            pair.name,
             pair.shared()
         );
         assert!(dt < 3.0, "{}: translation off by {dt} mm", pair.name);
@@ -153,7 +190,12 @@ fn rendered_calibration_set_gives_the_true_extrinsics() {
     let out = dir.path().join("out");
     let outputs = write_outputs(&cal, Some(&rig), &out).unwrap();
     let back = Rig::read(outputs.calibration.as_ref().unwrap()).unwrap();
-    assert_eq!(back.depth, truth.depth);
+    let (a, b) = (back.depth, rig.depth);
+    assert!(
+        (a.fx - b.fx).abs() < 1e-6
+            && (a.cx - b.cx).abs() < 1e-6
+            && (a.width, a.height) == (b.width, b.height)
+    );
     assert_eq!(back.thermal.unwrap().polarity, ThermalPolarity::WhiteHot);
     assert!(errors(&back.rgb_from_depth, &rig.rgb_from_depth).0 < 1e-9);
     let report: serde_json::Value =

@@ -8,16 +8,33 @@
 //! inverted with respect to the visible one (with the default black-hot mapping hot is dark, so
 //! the grey pattern has the visible polarity; with `white_hot` the grey pattern is inverted too).
 //!
-//! The world frame is the depth camera's. Each view places the board 0.75–1.25 m in front of
-//! the thermal camera, tilted up to ±29° about each axis and rolled up to ±20°, so the whole plate is inside all
-//! three images; the scene behind is a weakly textured room. The IR image is the Kinect's active
-//! IR (albedo · cos θ / range²), 8-bit. Blur and noise as in [`crate::sensor`].
+//! The world frame is the depth camera's. A set holds two kinds of views, as a real calibration
+//! session does:
+//! - **synchronous** views (`000.png`, ...; [`CalibrationConfig::views`]): the board 0.75–1.25 m
+//!   in front of the narrow thermal camera, tilted up to ±29° about each axis and rolled up to
+//!   ±20°, so the whole plate is inside all three images. They give the extrinsics. Because the
+//!   thermal camera sees only 28x21°, the board sits in the central part of the wide IR and
+//!   colour images, which pins their focal lengths, principal points and distortion down poorly;
+//! - **per-camera** views (`ir_000.png`, `rgb_000.png`, `thermal_000.png`;
+//!   [`CalibrationConfig::solo_views`] per camera): the board waved in front of one camera alone,
+//!   so only that camera's image is written. The board centre is stratified over a 3x3 grid of
+//!   the image (so the plate reaches the corners and edges), the board spans 25–55% of the image
+//!   width, is tilted 15–45° about a random axis in its plane from facing the camera and rolled
+//!   up to ±30°. A camera's intrinsics come from all views that show it the board.
 //!
-//! Output folder: `rgb/`, `ir/`, `thermal/`, `depth/` with one image per view and matching names
-//! (`000.png`, ...); `views.txt` (the names); `board.yaml` (geometry, OpenCV FileStorage YAML);
-//! `truth.yaml` (the true rig in the calibration file format plus `board_poses`, an N x 7 matrix of
-//! `depth_from_board` as tx ty tz qx qy qz qw); `views.json` (per view the pose and the true pixel
-//! positions of the inner corners in every camera, OpenCV's corner order).
+//! The scene behind is a weakly textured room. The IR image is the Kinect's active IR
+//! (albedo · cos θ / range²), 8-bit. Every camera is rendered anti-aliased
+//! ([`RayTable::render_antialiased`], [`CalibrationConfig::antialias`]² samples on the pixels
+//! along the board's edges and holes), then blurred and noised as in [`crate::sensor`].
+//!
+//! Output folder: `rgb/`, `ir/`, `thermal/`, `depth/` with one image per view and camera that
+//! sees it (the IR views also write `depth/`), matching names across folders; `views.txt` (every
+//! view's name: the synchronous ones first, then per camera ir, rgb, thermal); `board.yaml`
+//! (geometry, OpenCV FileStorage YAML); `truth.yaml` (the true rig in the calibration file format
+//! plus `board_poses`, an N x 7 matrix of `depth_from_board` as tx ty tz qx qy qz qw in
+//! `views.txt` order); `views.json` (per view the pose, the cameras that show it, and the true
+//! pixel positions of the inner corners in those cameras, OpenCV's corner order; empty for the
+//! others).
 
 use crate::output::{prepare_output, save_depth, save_gray, save_rgb};
 use crate::render::{Channels, RayTable};
@@ -38,8 +55,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// What a calibration set is made of.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CalibrationConfig {
-    /// Number of views (board poses).
+    /// Number of synchronous views (the board inside all three images).
     pub views: usize,
+    /// Number of views of the board seen by one camera alone, per camera in [`CAMERAS`] order
+    /// (ir, rgb, thermal).
+    pub solo_views: [usize; 3],
+    /// Anti-aliasing: samples per pixel side on the board's edges (1: one ray per pixel).
+    pub antialias: usize,
     /// Seed.
     pub seed: u64,
     /// Image scale.
@@ -62,6 +84,8 @@ impl Default for CalibrationConfig {
     fn default() -> Self {
         CalibrationConfig {
             views: 40,
+            solo_views: [120, 30, 120],
+            antialias: 4,
             seed: 1,
             scale: 1.0,
             rig: RigChoice::Paper,
@@ -74,16 +98,22 @@ impl Default for CalibrationConfig {
     }
 }
 
+/// The cameras of a calibration set, in the order of [`CalibrationWorld::shown`].
+pub const CAMERAS: [&str; 3] = ["ir", "rgb", "thermal"];
+
 /// One view of the board.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct BoardView {
-    /// Image file name (the same in every camera folder).
+    /// Image file name (the same in every camera folder that has it).
     pub name: String,
+    /// The cameras whose image of this view is written (names from [`CAMERAS`]).
+    pub cameras: Vec<String>,
     /// Board pose in the depth camera frame: translation.
     pub t_depth_from_board: [f64; 3],
     /// Board pose in the depth camera frame: rotation (qx, qy, qz, qw).
     pub q_depth_from_board: [f64; 4],
-    /// True inner-corner pixels in the colour image (OpenCV order, row by row).
+    /// True inner-corner pixels in the colour image (OpenCV order, row by row; empty when the
+    /// colour camera does not show this view).
     pub corners_rgb: Vec<[f64; 2]>,
     /// True inner-corner pixels in the IR (depth) image.
     pub corners_ir: Vec<[f64; 2]>,
@@ -91,17 +121,17 @@ pub struct BoardView {
     pub corners_thermal: Vec<[f64; 2]>,
 }
 
-/// The rendered images of one view.
+/// The rendered images of one view (only the cameras that show it).
 #[derive(Debug, Clone)]
 pub struct ViewImages {
     /// Colour.
-    pub rgb: rdh_core::image::RgbImage,
+    pub rgb: Option<rdh_core::image::RgbImage>,
     /// Kinect IR.
-    pub ir: rdh_core::image::GrayImage,
+    pub ir: Option<rdh_core::image::GrayImage>,
     /// Thermal.
-    pub thermal: rdh_core::image::GrayImage,
-    /// Depth (mm).
-    pub depth: rdh_core::image::DepthMmImage,
+    pub thermal: Option<rdh_core::image::GrayImage>,
+    /// Depth (mm), with the IR image.
+    pub depth: Option<rdh_core::image::DepthMmImage>,
 }
 
 /// A calibration scene: the rig (scaled), the board poses, the ray tables.
@@ -111,8 +141,13 @@ pub struct CalibrationWorld {
     pub config: CalibrationConfig,
     /// The true rig at the rendered scale.
     pub rig: Rig,
-    /// `depth_from_board` per view.
+    /// `depth_from_board` per view: the synchronous views, then the per-camera views of ir,
+    /// rgb and thermal.
     pub poses: Vec<Pose>,
+    /// Per view, which cameras (in [`CAMERAS`] order) are rendered.
+    pub shown: Vec<[bool; 3]>,
+    /// Per view, its file name.
+    pub names: Vec<String>,
     rays: [RayTable; 3],
 }
 
@@ -133,6 +168,18 @@ impl CalibrationWorld {
             return Err(SynthError::Config(format!(
                 "views {} must be in 1..=10000",
                 config.views
+            )));
+        }
+        if config.solo_views.iter().any(|n| *n > 10_000) {
+            return Err(SynthError::Config(format!(
+                "per-camera views {:?} must be at most 10000 each",
+                config.solo_views
+            )));
+        }
+        if !(1..=8).contains(&config.antialias) {
+            return Err(SynthError::Config(format!(
+                "anti-aliasing {} must be in 1..=8 samples per pixel side",
+                config.antialias
             )));
         }
         if !(config.scale > 0.04 && config.scale <= 2.0) {
@@ -205,6 +252,33 @@ impl CalibrationWorld {
                 poses.push(depth_from_board);
             }
         }
+        let mut shown = vec![[true; 3]; poses.len()];
+        let mut names: Vec<String> = (0..poses.len()).map(view_name).collect();
+        let mut rng = Rng::new(config.seed, 0x510);
+        for (c, (cam, depth_from_cam)) in cams.iter().enumerate() {
+            for k in 0..config.solo_views[c] {
+                let mut tries = 0;
+                let pose = loop {
+                    tries += 1;
+                    if tries > 2000 {
+                        return Err(SynthError::Config(format!(
+                            "cannot place the board inside the {} view",
+                            CAMERAS[c]
+                        )));
+                    }
+                    // Boards too big to fit where they were aimed shrink with the tries.
+                    let shrink = 0.995f64.powi(tries);
+                    if let Some(p) = solo_pose(&mut rng, cam, depth_from_cam, &b, k, shrink) {
+                        break p;
+                    }
+                };
+                poses.push(pose);
+                let mut s = [false; 3];
+                s[c] = true;
+                shown.push(s);
+                names.push(format!("{}_{k:03}.png", CAMERAS[c]));
+            }
+        }
         let rays = [
             RayTable::new(&rig.depth),
             RayTable::new(&rig.rgb),
@@ -214,6 +288,8 @@ impl CalibrationWorld {
             config: *config,
             rig,
             poses,
+            shown,
+            names,
             rays,
         })
     }
@@ -300,21 +376,13 @@ impl CalibrationWorld {
         Scene::new(objects, lights, 0.45)
     }
 
-    /// Render view `i` in all cameras.
+    /// Render view `i` in the cameras that show it.
     pub fn render(&self, i: usize) -> ViewImages {
         let scene = self.scene(i);
         let thermal = self
             .rig
             .thermal
             .unwrap_or_else(|| unreachable_thermal(&self.rig));
-        let depth_pose = Pose::identity();
-        let d = self.rays[0].render(&scene, &depth_pose, Channels::ALL);
-        let c = self.rays[1].render(&scene, &self.rig.rgb_from_depth.inverse(), Channels::COLOUR);
-        let t = self.rays[2].render(
-            &scene,
-            &thermal.thermal_from_depth.inverse(),
-            Channels::THERMAL,
-        );
         let key = hash2(self.config.seed ^ 0xCA11, i as u64);
         let mapping = ThermalMapping {
             polarity: thermal.polarity,
@@ -322,11 +390,31 @@ impl CalibrationWorld {
             temp_max: thermal.temp_max,
         };
         let s = self.config.scale;
+        let aa = self.config.antialias;
+        let [show_ir, show_rgb, show_thermal] = self.shown[i];
+        let d = show_ir
+            .then(|| self.rays[0].render_antialiased(&scene, &Pose::identity(), Channels::ALL, aa));
+        let c = show_rgb.then(|| {
+            self.rays[1].render_antialiased(
+                &scene,
+                &self.rig.rgb_from_depth.inverse(),
+                Channels::COLOUR,
+                aa,
+            )
+        });
+        let t = show_thermal.then(|| {
+            self.rays[2].render_antialiased(
+                &scene,
+                &thermal.thermal_from_depth.inverse(),
+                Channels::THERMAL,
+                aa,
+            )
+        });
         ViewImages {
-            rgb: colour_image(&c, key, true),
-            ir: ir_image(&d, 1.0, 0.7 * s.max(0.5), key),
-            thermal: thermal_image(&t, &mapping, 1.5 * s, 0.05, key),
-            depth: DepthModel::default().apply(&d, key),
+            rgb: c.map(|c| colour_image(&c, key, true)),
+            ir: d.as_ref().map(|d| ir_image(d, 1.0, 0.7 * s.max(0.5), key)),
+            thermal: t.map(|t| thermal_image(&t, &mapping, 1.5 * s, 0.05, key)),
+            depth: d.map(|d| DepthModel::default().apply(&d, key)),
         }
     }
 
@@ -334,7 +422,11 @@ impl CalibrationWorld {
     pub fn view(&self, i: usize) -> BoardView {
         let pts = self.config.board.corner_points();
         let pose = self.poses[i];
-        let px = |cam: &PinholeCamera, cam_from_depth: &Pose| -> Vec<[f64; 2]> {
+        let shown = self.shown[i];
+        let px = |c: usize, cam: &PinholeCamera, cam_from_depth: &Pose| -> Vec<[f64; 2]> {
+            if !shown[c] {
+                return Vec::new();
+            }
             pts.iter()
                 .filter_map(|p| cam.project(&(cam_from_depth * pose * p)))
                 .map(|q| [q.x, q.y])
@@ -346,12 +438,16 @@ impl CalibrationWorld {
             .unwrap_or_else(|| unreachable_thermal(&self.rig));
         let (t, q) = pose_parts(&pose);
         BoardView {
-            name: view_name(i),
+            name: self.names[i].clone(),
+            cameras: (0..3)
+                .filter(|&c| shown[c])
+                .map(|c| CAMERAS[c].to_string())
+                .collect(),
             t_depth_from_board: t,
             q_depth_from_board: q,
-            corners_rgb: px(&self.rig.rgb, &self.rig.rgb_from_depth),
-            corners_ir: px(&self.rig.depth, &Pose::identity()),
-            corners_thermal: px(&thermal.camera, &thermal.thermal_from_depth),
+            corners_rgb: px(1, &self.rig.rgb, &self.rig.rgb_from_depth),
+            corners_ir: px(0, &self.rig.depth, &Pose::identity()),
+            corners_thermal: px(2, &thermal.camera, &thermal.thermal_from_depth),
         }
     }
 }
@@ -367,7 +463,61 @@ fn unreachable_thermal(rig: &Rig) -> rdh_core::ThermalCamera {
     }
 }
 
-/// The file name of view `i`.
+/// A pose of the board seen by one camera alone, for its intrinsics: the board centre in cell
+/// `slot % 9` of a 3x3 grid over the image, spanning 25–55% of the image width, tilted 15–45°
+/// from facing the camera about a random axis in its plane, rolled up to ±30°; `None` when the
+/// plate does not fit inside the image (2% margin) or is seen at more than 60° incidence.
+fn solo_pose(
+    rng: &mut Rng,
+    cam: &PinholeCamera,
+    depth_from_cam: &Pose,
+    b: &BoardSpec,
+    slot: usize,
+    shrink: f64,
+) -> Option<Pose> {
+    let (x0, y0, x1, y1) = b.plate_rect();
+    let centre = Point3::new(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.0);
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let cell = slot % 9;
+    let target = Point2::new(
+        ((cell % 3) as f64 + rng.uniform()) / 3.0 * w,
+        ((cell / 3) as f64 + rng.uniform()) / 3.0 * h,
+    );
+    let span = shrink * rng.range(0.3, 0.7);
+    let z = cam.fx * (x1 - x0) / (span * w);
+    let ray = cam.normalized(&target)?;
+    let centre_in_cam = Point3::new(ray.x * z, ray.y * z, z);
+    let facing = UnitQuaternion::rotation_between(&Vector3::z(), &centre_in_cam.coords)?;
+    let phi = rng.range(0.0, std::f64::consts::TAU);
+    let axis = nalgebra::Unit::new_normalize(Vector3::new(phi.cos(), phi.sin(), 0.0));
+    let tilt = UnitQuaternion::from_axis_angle(&axis, rng.range(0.35, 0.8));
+    let roll = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.range(-0.52, 0.52));
+    let rot = facing * tilt * roll;
+    let t = centre_in_cam.coords - rot * centre.coords;
+    let cam_from_board = Isometry3::from_parts(Translation3::from(t), rot);
+    // The plate's outline (distortion bends its edges) and the inner corners.
+    let n = 8;
+    let mut pts = b.corner_points();
+    for k in 0..=n {
+        let f = k as f64 / n as f64;
+        let (x, y) = (x0 + f * (x1 - x0), y0 + f * (y1 - y0));
+        pts.extend([
+            Point3::new(x, y0, 0.0),
+            Point3::new(x, y1, 0.0),
+            Point3::new(x0, y, 0.0),
+            Point3::new(x1, y, 0.0),
+        ]);
+    }
+    let margin = 0.01 * w;
+    let inside = project_all(cam, &cam_from_board, &pts)?
+        .iter()
+        .all(|p| p.x > margin && p.y > margin && p.x < w - margin && p.y < h - margin);
+    let n_cam = rot * Vector3::z();
+    let c = cam_from_board * centre;
+    (inside && n_cam.dot(&c.coords.normalize()) > 0.5).then(|| depth_from_cam * cam_from_board)
+}
+
+/// The file name of synchronous view `i`.
 pub fn view_name(i: usize) -> String {
     format!("{i:03}.png")
 }
@@ -403,19 +553,26 @@ pub fn write_calibration_set(
         overwrite,
     )?;
     let done = AtomicUsize::new(0);
-    (0..config.views)
-        .into_par_iter()
-        .try_for_each(|i| -> Result<()> {
-            let im = world.render(i);
-            let name = view_name(i);
-            save_rgb(&out.join("rgb").join(&name), &im.rgb)?;
-            save_gray(&out.join("ir").join(&name), &im.ir)?;
-            save_gray(&out.join("thermal").join(&name), &im.thermal)?;
-            save_depth(&out.join("depth").join(&name), &im.depth)?;
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-            Ok(())
-        })?;
-    let views: Vec<BoardView> = (0..config.views).map(|i| world.view(i)).collect();
+    let n = world.poses.len();
+    (0..n).into_par_iter().try_for_each(|i| -> Result<()> {
+        let im = world.render(i);
+        let name = &world.names[i];
+        if let Some(rgb) = &im.rgb {
+            save_rgb(&out.join("rgb").join(name), rgb)?;
+        }
+        if let Some(ir) = &im.ir {
+            save_gray(&out.join("ir").join(name), ir)?;
+        }
+        if let Some(thermal) = &im.thermal {
+            save_gray(&out.join("thermal").join(name), thermal)?;
+        }
+        if let Some(depth) = &im.depth {
+            save_depth(&out.join("depth").join(name), depth)?;
+        }
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+        Ok(())
+    })?;
+    let views: Vec<BoardView> = (0..n).map(|i| world.view(i)).collect();
     let names: String = views.iter().map(|v| format!("{}\n", v.name)).collect();
     write_atomic(&out.join("views.txt"), names.as_bytes())?;
     write_atomic(

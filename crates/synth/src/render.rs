@@ -170,41 +170,7 @@ impl RayTable {
                     continue;
                 };
                 let d = rot * Vector3::new(a, b, 1.0);
-                let list = candidates.at(x, y);
-                let Some((id, hit)) = scene.trace_hinted(&origin, &d, list, f64::INFINITY, hint)
-                else {
-                    out.valid_ray = true;
-                    continue;
-                };
-                hint = Some(id);
-                let object = &scene.objects[id as usize];
-                let s = scene.surface(id, &hit, &d, what);
-                let dn = d.norm();
-                let cos = (-hit.normal.dot(&d) / dn).clamp(0.0, 1.0) as f32;
-                *out = PixelSample {
-                    z: hit.t as f32,
-                    object: id,
-                    person: match object.class {
-                        ObjectClass::Person { id } => id,
-                        _ => 0,
-                    },
-                    patch: s.patch,
-                    face: hit.face,
-                    uv: [hit.u as f32, hit.v as f32],
-                    colour: if what.colour { s.colour } else { [0.0; 3] },
-                    temperature: if what.thermal {
-                        s.temperature as f32
-                    } else {
-                        0.0
-                    },
-                    ir: if what.ir {
-                        s.albedo_luma * object.material.ir_gain * cos / (hit.t * dn).powi(2) as f32
-                    } else {
-                        0.0
-                    },
-                    cos_incidence: cos,
-                    valid_ray: true,
-                };
+                *out = shade(scene, &origin, &d, candidates.at(x, y), &mut hint, what);
             }
         });
         CameraRender {
@@ -212,6 +178,130 @@ impl RayTable {
             height: h,
             pixels,
         }
+    }
+
+    /// [`RayTable::render`], anti-aliased: every pixel whose 8-neighbourhood sees more than one
+    /// object (the silhouettes, and the holes of a hollow board) is sampled on a regular
+    /// `k` x `k` grid over its footprint, through the lens (each sub-pixel ray undistorted), and
+    /// its colour, temperature and IR intensity are the means over the samples (a box filter,
+    /// as a sensor pixel integrates its area). Geometry (depth, object, patch) stays the
+    /// pixel-centre sample's. `k <= 1` is the plain render.
+    pub fn render_antialiased(
+        &self,
+        scene: &Scene,
+        world_from_cam: &Pose,
+        what: Channels,
+        k: usize,
+    ) -> CameraRender {
+        let mut render = self.render(scene, world_from_cam, what);
+        if k <= 1 {
+            return render;
+        }
+        let (w, h) = (self.camera.width, self.camera.height);
+        let edge = |x: usize, y: usize| -> bool {
+            let id = render.at(x, y).object;
+            (y.saturating_sub(1)..(y + 2).min(h)).any(|v| {
+                (x.saturating_sub(1)..(x + 2).min(w)).any(|u| render.at(u, v).object != id)
+            })
+        };
+        let flags: Vec<bool> = (0..w * h)
+            .into_par_iter()
+            .map(|i| self.rays[i].is_some() && edge(i % w, i / w))
+            .collect();
+        let candidates = self.candidates(scene, world_from_cam);
+        let origin = Point3::from(world_from_cam.translation.vector);
+        let rot = world_from_cam.rotation.to_rotation_matrix();
+        let step = 1.0 / k as f64;
+        render
+            .pixels
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(y, row)| {
+                let mut hint = None;
+                for (x, out) in row.iter_mut().enumerate() {
+                    if !flags[y * w + x] {
+                        continue;
+                    }
+                    let (mut colour, mut temperature, mut ir, mut n) = ([0.0f64; 3], 0.0, 0.0, 0);
+                    for j in 0..k {
+                        for i in 0..k {
+                            let px = Point2::new(
+                                x as f64 - 0.5 + (i as f64 + 0.5) * step,
+                                y as f64 - 0.5 + (j as f64 + 0.5) * step,
+                            );
+                            let Some(r) = self
+                                .camera
+                                .normalized(&px)
+                                .filter(|r| r.x.is_finite() && r.y.is_finite())
+                            else {
+                                continue;
+                            };
+                            let d = rot * Vector3::new(r.x, r.y, 1.0);
+                            let s = shade(scene, &origin, &d, candidates.at(x, y), &mut hint, what);
+                            for (c, v) in colour.iter_mut().zip(s.colour) {
+                                *c += v as f64;
+                            }
+                            temperature += s.temperature as f64;
+                            ir += s.ir as f64;
+                            n += 1;
+                        }
+                    }
+                    if n > 0 {
+                        let n = n as f64;
+                        out.colour = colour.map(|c| (c / n) as f32);
+                        out.temperature = (temperature / n) as f32;
+                        out.ir = (ir / n) as f32;
+                    }
+                }
+            });
+        render
+    }
+}
+
+/// The sample of one ray (`valid_ray` set; [`PixelSample::EMPTY`] appearance when it hits
+/// nothing).
+fn shade(
+    scene: &Scene,
+    origin: &Point3<f64>,
+    d: &Vector3<f64>,
+    list: &[u32],
+    hint: &mut Option<u32>,
+    what: Channels,
+) -> PixelSample {
+    let Some((id, hit)) = scene.trace_hinted(origin, d, list, f64::INFINITY, *hint) else {
+        return PixelSample {
+            valid_ray: true,
+            ..PixelSample::EMPTY
+        };
+    };
+    *hint = Some(id);
+    let object = &scene.objects[id as usize];
+    let s = scene.surface(id, &hit, d, what);
+    let dn = d.norm();
+    let cos = (-hit.normal.dot(d) / dn).clamp(0.0, 1.0) as f32;
+    PixelSample {
+        z: hit.t as f32,
+        object: id,
+        person: match object.class {
+            ObjectClass::Person { id } => id,
+            _ => 0,
+        },
+        patch: s.patch,
+        face: hit.face,
+        uv: [hit.u as f32, hit.v as f32],
+        colour: if what.colour { s.colour } else { [0.0; 3] },
+        temperature: if what.thermal {
+            s.temperature as f32
+        } else {
+            0.0
+        },
+        ir: if what.ir {
+            s.albedo_luma * object.material.ir_gain * cos / (hit.t * dn).powi(2) as f32
+        } else {
+            0.0
+        },
+        cos_incidence: cos,
+        valid_ray: true,
     }
 }
 

@@ -20,16 +20,29 @@ fn calibration_set_shows_the_hollow_board_in_every_camera() {
     let dir = tempfile::tempdir().unwrap();
     let config = CalibrationConfig {
         views: 4,
+        solo_views: [1, 1, 1],
         scale: 0.35,
         ..CalibrationConfig::default()
     };
     let views = write_calibration_set(&config, dir.path(), false, &|_| {}).unwrap();
-    assert_eq!(views.len(), 4);
+    assert_eq!(views.len(), 4 + 3);
+    // The per-camera views are written for their camera only.
+    for (v, cam) in views[4..].iter().zip(["ir", "rgb", "thermal"]) {
+        assert_eq!(v.cameras, [cam]);
+        for sub in ["rgb", "ir", "thermal"] {
+            assert_eq!(
+                dir.path().join(sub).join(&v.name).is_file(),
+                sub == cam,
+                "{sub} {}",
+                v.name
+            );
+        }
+    }
     let rig = Rig::read(&dir.path().join("truth.yaml")).unwrap();
     let thermal = rig.thermal.unwrap();
     let b = config.board;
     let s = b.square;
-    for v in &views {
+    for v in &views[..4] {
         for sub in ["rgb", "ir", "thermal", "depth"] {
             assert!(dir.path().join(sub).join(&v.name).is_file());
         }

@@ -7,8 +7,9 @@
 //    keyframe, PnP RANSAC, pose optimisation) when that fails; then local-map tracking (the
 //    points of the keyframes sharing points with the frame and their neighbours, matched by
 //    projection, pose optimised again); then the keyframe decision;
-//  - LOST: reference-keyframe tracking against the last reference keyframe each frame until
-//    it succeeds (relocalisation with place recognition is issue 7).
+//  - LOST: reference-keyframe tracking against each of the newest keyframes (brute force + PnP
+//    RANSAC from scratch) every frame until one succeeds (relocalisation with place
+//    recognition over the whole map is issue 7).
 // Pose optimisation is Ceres with Huber loss and chi-square rounds (rdh::optim::optimize_pose).
 // A frame's pose is stored relative to its reference keyframe, so the trajectory follows the
 // keyframes' later optimisation.
@@ -34,7 +35,7 @@ struct TrackStats {
   TrackingState state = TrackingState::NotInitialized;
   bool keyframe = false;
   /// Which initial tracking succeeded: 0 none, 1 motion model, 2 reference keyframe,
-  /// 3 initialisation.
+  /// 3 initialisation, 4 relocalisation.
   int method = 0;
   int n_features = 0;
   int n_with_depth = 0;
@@ -85,6 +86,7 @@ class Tracker {
   bool initialise();
   bool track_motion_model(TrackStats& stats);
   bool track_reference_keyframe(TrackStats& stats);
+  bool relocalise(TrackStats& stats);
   bool track_local_map(TrackStats& stats);
   bool need_keyframe() const;
   void create_keyframe();
