@@ -45,7 +45,6 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use rdh_core::image::{GrayImage, RgbImage};
 use rdh_core::{RdhFrame, Rig, ThermalCamera, ThermalPolarity};
-use std::collections::VecDeque;
 
 /// Mask value of a person pixel.
 pub const PERSON: u8 = 255;
@@ -291,42 +290,72 @@ pub struct Masker {
     bearings: Vec<[f32; 2]>,
     in_band: [bool; 256],
     cold: u8,
+    /// Per-frame buffers, reused.
+    scratch: Scratch,
 }
 
-fn mat_of(data: &[u8], w: usize, h: usize) -> Result<Mat, MaskError> {
-    Ok(Mat::from_slice(data)?.reshape(1, h as i32)?.try_clone()?).and_then(|m: Mat| {
-        if m.cols() as usize == w {
-            Ok(m)
-        } else {
-            Err(MaskError::Settings("internal size mismatch".into()))
-        }
-    })
+/// Per-frame buffers of [`Masker`], kept between frames so a frame allocates nothing large.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    covered: Vec<bool>,
+    grey: Vec<u8>,
+    band: Vec<u8>,
+    opened: Vec<u8>,
+    region: Vec<i32>,
+    seeds: Vec<u8>,
+    queue: Vec<u32>,
+    person: Vec<u8>,
+    filtered_mat: Mat,
+    eroded_mat: Mat,
+    opened_mat: Mat,
+    labels: Mat,
+    stats: Mat,
+    centroids: Mat,
+    near_mat: Mat,
+    margin_mat: Mat,
 }
 
-fn bytes_of(mat: &Mat) -> Result<Vec<u8>, MaskError> {
-    let m = if mat.is_continuous() {
-        mat.clone()
-    } else {
-        mat.try_clone()?
-    };
-    Ok(m.data_bytes()?.to_vec())
+/// A borrowed `h x w` single-channel view of `data` (no copy).
+fn mat_ref(
+    data: &[u8],
+    w: usize,
+    h: usize,
+) -> Result<opencv::boxed_ref::BoxedRef<'_, Mat>, MaskError> {
+    Ok(Mat::new_rows_cols_with_data(h as i32, w as i32, data)?)
 }
 
-fn morph(src: &Mat, size: i32, erode: bool) -> Result<Mat, MaskError> {
+/// The bytes of a single-channel 8-bit `mat` (OpenCV outputs are continuous).
+fn bytes(mat: &Mat) -> Result<&[u8], MaskError> {
+    if !mat.is_continuous() {
+        return Err(MaskError::Settings(
+            "internal: non-continuous matrix".into(),
+        ));
+    }
+    Ok(mat.data_bytes()?)
+}
+
+/// Erosion (`erode`) or dilation of `src` with a `size` x `size` rectangle into `dst`
+/// (a plain copy when `size <= 1`).
+fn morph(
+    src: &impl opencv::core::ToInputArray,
+    dst: &mut Mat,
+    size: i32,
+    erode: bool,
+) -> Result<(), MaskError> {
     if size <= 1 {
-        return Ok(src.clone());
+        opencv::core::copy_to(src, dst, &opencv::core::no_array())?;
+        return Ok(());
     }
     let kernel = imgproc::get_structuring_element(
         imgproc::MORPH_RECT,
         Size::new(size, size),
         Point::new(-1, -1),
     )?;
-    let mut dst = Mat::default();
     let border = imgproc::morphology_default_border_value()?;
     if erode {
         imgproc::erode(
             src,
-            &mut dst,
+            dst,
             &kernel,
             Point::new(-1, -1),
             1,
@@ -336,7 +365,7 @@ fn morph(src: &Mat, size: i32, erode: bool) -> Result<Mat, MaskError> {
     } else {
         imgproc::dilate(
             src,
-            &mut dst,
+            dst,
             &kernel,
             Point::new(-1, -1),
             1,
@@ -344,7 +373,7 @@ fn morph(src: &Mat, size: i32, erode: bool) -> Result<Mat, MaskError> {
             border,
         )?;
     }
-    Ok(dst)
+    Ok(())
 }
 
 impl Masker {
@@ -398,6 +427,7 @@ impl Masker {
             bearings,
             in_band,
             cold,
+            scratch: Scratch::default(),
         })
     }
 
@@ -448,97 +478,105 @@ impl Masker {
         let s = self.settings;
         let (w, h) = (self.width, self.height);
         let n = w * h;
-        let covered: Vec<bool> = frame.thermal_valid.data.iter().map(|v| *v > 0).collect();
+        let sc = &mut self.scratch;
+        let depth = &frame.depth.data[..n];
+        let bearings = &self.bearings[..n];
+        sc.covered.clear();
+        sc.covered
+            .extend(frame.thermal_valid.data.iter().map(|v| *v > 0));
+        let covered = &sc.covered[..n];
         let covered_count = covered.iter().filter(|c| **c).count();
         let mut out = GrayImage::new(w, h, 1);
         let mut components = Vec::new();
-        let mut person = vec![false; n];
+        sc.person.clear();
+        sc.person.resize(n, 0);
+        let mut any_person = false;
         if covered_count > 0 {
             // 2. Bilateral filter with uncovered pixels at the cold end.
-            let grey: Vec<u8> = frame
-                .thermal
-                .data
-                .iter()
-                .zip(&covered)
-                .map(|(g, c)| if *c { *g } else { self.cold })
-                .collect();
-            let filtered = if s.bilateral_diameter > 0 {
-                let src = mat_of(&grey, w, h)?;
-                let mut dst = Mat::default();
+            let cold = self.cold;
+            sc.grey.clear();
+            sc.grey.extend(
+                frame
+                    .thermal
+                    .data
+                    .iter()
+                    .zip(covered)
+                    .map(|(g, c)| if *c { *g } else { cold }),
+            );
+            let filtered: &[u8] = if s.bilateral_diameter > 0 {
                 imgproc::bilateral_filter(
-                    &src,
-                    &mut dst,
+                    &mat_ref(&sc.grey, w, h)?,
+                    &mut sc.filtered_mat,
                     s.bilateral_diameter,
                     s.bilateral_sigma_color,
                     s.bilateral_sigma_space,
                     opencv::core::BORDER_REPLICATE,
                 )?;
-                bytes_of(&dst)?
+                bytes(&sc.filtered_mat)?
             } else {
-                grey
+                &sc.grey
             };
             // 3. Threshold.
-            let band: Vec<u8> = filtered
-                .iter()
-                .zip(&covered)
-                .map(|(g, c)| {
-                    if *c && self.in_band[*g as usize] {
-                        255
-                    } else {
-                        0
-                    }
-                })
-                .collect();
-            // 4. Opening, restricted to covered pixels.
-            let opened = morph(
-                &morph(&mat_of(&band, w, h)?, s.erode, true)?,
-                s.dilate,
-                false,
-            )?;
-            let mut opened = bytes_of(&opened)?;
-            for (o, c) in opened.iter_mut().zip(&covered) {
-                if !*c {
-                    *o = 0;
+            let in_band = &self.in_band;
+            sc.band.clear();
+            sc.band.extend(filtered.iter().zip(covered).map(|(g, c)| {
+                if *c && in_band[*g as usize] {
+                    255
+                } else {
+                    0
                 }
-            }
+            }));
+            // 4. Opening, restricted to covered pixels.
+            morph(&mat_ref(&sc.band, w, h)?, &mut sc.eroded_mat, s.erode, true)?;
+            morph(&sc.eroded_mat, &mut sc.opened_mat, s.dilate, false)?;
+            sc.opened.clear();
+            sc.opened
+                .extend(
+                    bytes(&sc.opened_mat)?
+                        .iter()
+                        .zip(covered)
+                        .map(|(o, c)| if *c { *o } else { 0 }),
+                );
             // 5. Components.
-            let mut labels = Mat::default();
-            let mut stats = Mat::default();
-            let mut centroids = Mat::default();
             let count = imgproc::connected_components_with_stats(
-                &mat_of(&opened, w, h)?,
-                &mut labels,
-                &mut stats,
-                &mut centroids,
+                &mat_ref(&sc.opened, w, h)?,
+                &mut sc.labels,
+                &mut sc.stats,
+                &mut sc.centroids,
                 8,
                 CV_32S,
             )?;
-            let labels: Vec<i32> = if labels.is_continuous() {
-                labels.data_typed::<i32>()?.to_vec()
-            } else {
-                labels.try_clone()?.data_typed::<i32>()?.to_vec()
-            };
+            if !sc.labels.is_continuous() {
+                return Err(MaskError::Settings(
+                    "internal: non-continuous labels".into(),
+                ));
+            }
+            let labels: &[i32] = sc.labels.data_typed::<i32>()?;
             // Map OpenCV labels to kept component ids (>= 1), or 0.
             let mut id_of = vec![0i32; count.max(1) as usize];
             let mut areas = Vec::new();
             for l in 1..count {
-                let area = *stats.at_2d::<i32>(l, imgproc::CC_STAT_AREA)? as usize;
+                let area = *sc.stats.at_2d::<i32>(l, imgproc::CC_STAT_AREA)? as usize;
                 if area >= s.min_area {
                     areas.push(area);
                     id_of[l as usize] = areas.len() as i32;
                 }
             }
             let k = areas.len();
-            let mut region: Vec<i32> = labels
-                .iter()
-                .map(|l| id_of.get(*l as usize).copied().unwrap_or(0))
-                .collect();
+            sc.region.clear();
+            sc.region.extend(
+                labels
+                    .iter()
+                    .map(|l| id_of.get(*l as usize).copied().unwrap_or(0)),
+            );
+            let region = &mut sc.region[..n];
             // Component 3D statistics from their thermal pixels.
             let mut depths: Vec<Vec<f32>> = vec![Vec::new(); k + 1];
-            for (i, r) in region.iter().enumerate() {
-                let z = frame.depth.data[i];
-                if *r > 0 && z > 0.0 {
-                    depths[*r as usize].push(z);
+            if k > 0 {
+                for (r, &z) in region.iter().zip(depth) {
+                    if *r > 0 && z > 0.0 {
+                        depths[*r as usize].push(z);
+                    }
                 }
             }
             let median: Vec<f32> = depths
@@ -558,17 +596,17 @@ impl Masker {
             let mut cnt = vec![0usize; k + 1];
             let mut ymin = vec![f32::INFINITY; k + 1];
             let mut ymax = vec![f32::NEG_INFINITY; k + 1];
-            for (i, r) in region.iter().enumerate() {
-                let r = *r as usize;
-                let z = frame.depth.data[i];
-                let b = self.bearings[i];
-                if r > 0 && z > 0.0 && !b[0].is_nan() && (z - median[r]).abs() < 0.4 {
-                    sx[r] += (b[0] * z) as f64;
-                    sz[r] += z as f64;
-                    cnt[r] += 1;
-                    let y = b[1] * z;
-                    ymin[r] = ymin[r].min(y);
-                    ymax[r] = ymax[r].max(y);
+            if k > 0 {
+                for ((r, &z), b) in region.iter().zip(depth).zip(bearings) {
+                    let r = *r as usize;
+                    if r > 0 && z > 0.0 && !b[0].is_nan() && (z - median[r]).abs() < 0.4 {
+                        sx[r] += (b[0] * z) as f64;
+                        sz[r] += z as f64;
+                        cnt[r] += 1;
+                        let y = b[1] * z;
+                        ymin[r] = ymin[r].min(y);
+                        ymax[r] = ymax[r].max(y);
+                    }
                 }
             }
             let cx: Vec<f32> = (0..=k)
@@ -578,34 +616,47 @@ impl Masker {
                 .map(|r| (sz[r] / cnt[r].max(1) as f64) as f32)
                 .collect();
             // 6. Depth growing.
-            if let Some(g) = s.grow {
-                let seeds: Vec<u8> = region
-                    .iter()
-                    .map(|r| if *r > 0 { 255 } else { 0 })
-                    .collect();
-                let near = bytes_of(&morph(&mat_of(&seeds, w, h)?, 5, false)?)?;
-                let mut queue: VecDeque<usize> = (0..n).filter(|i| region[*i] > 0).collect();
+            if let (Some(g), true) = (s.grow, k > 0) {
+                sc.seeds.clear();
+                sc.seeds
+                    .extend(region.iter().map(|r| if *r > 0 { 255 } else { 0 }));
+                morph(&mat_ref(&sc.seeds, w, h)?, &mut sc.near_mat, 5, false)?;
+                let near = &bytes(&sc.near_mat)?[..n];
+                let queue = &mut sc.queue;
+                queue.clear();
+                queue.extend(
+                    region
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, r)| **r > 0)
+                        .map(|(i, _)| i as u32),
+                );
                 let (mut gymin, mut gymax) = (ymin.clone(), ymax.clone());
-                while let Some(i) = queue.pop_front() {
+                let r2 = g.radius * g.radius;
+                let mut head = 0;
+                while head < queue.len() {
+                    let i = queue[head] as usize;
+                    head += 1;
                     let r = region[i] as usize;
-                    let zp = frame.depth.data[i];
+                    let zp = depth[i];
                     if zp <= 0.0 || cnt[r] == 0 {
                         continue;
                     }
                     let (x, y) = (i % w, i / w);
                     let step = g.depth_step + g.depth_step_rel * zp;
+                    let (ccx, ccz) = (cx[r], cz[r]);
                     let mut visit = |j: usize| {
                         if region[j] != 0 || (covered[j] && near[j] == 0) {
                             return;
                         }
-                        let z = frame.depth.data[j];
-                        let b = self.bearings[j];
+                        let z = depth[j];
+                        let b = bearings[j];
                         if z <= 0.0 || b[0].is_nan() || (z - zp).abs() > step {
                             return;
                         }
                         let (px, py) = (b[0] * z, b[1] * z);
-                        let (dx, dz) = (px - cx[r], z - cz[r]);
-                        if dx * dx + dz * dz > g.radius * g.radius {
+                        let (dx, dz) = (px - ccx, z - ccz);
+                        if dx * dx + dz * dz > r2 {
                             return;
                         }
                         let lo = gymin[r].min(py);
@@ -616,7 +667,7 @@ impl Masker {
                         gymin[r] = lo;
                         gymax[r] = hi;
                         region[j] = r as i32;
-                        queue.push_back(j);
+                        queue.push(j as u32);
                     };
                     if x > 0 {
                         visit(i - 1);
@@ -637,21 +688,28 @@ impl Masker {
             let mut border = vec![false; k + 1];
             let mut hy0 = vec![f32::INFINITY; k + 1];
             let mut hy1 = vec![f32::NEG_INFINITY; k + 1];
-            for (i, r) in region.iter().enumerate() {
-                let r = *r as usize;
-                if r == 0 {
-                    continue;
-                }
-                grown[r] += 1;
-                let (x, y) = (i % w, i / w);
-                if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
-                    border[r] = true;
-                }
-                let z = frame.depth.data[i];
-                let b = self.bearings[i];
-                if z > 0.0 && !b[0].is_nan() {
-                    hy0[r] = hy0[r].min(b[1] * z);
-                    hy1[r] = hy1[r].max(b[1] * z);
+            if k > 0 {
+                for (y, ((rrow, zrow), brow)) in region
+                    .chunks_exact(w)
+                    .zip(depth.chunks_exact(w))
+                    .zip(bearings.chunks_exact(w))
+                    .enumerate()
+                {
+                    let edge_row = y == 0 || y + 1 == h;
+                    for (x, ((r, &z), b)) in rrow.iter().zip(zrow).zip(brow).enumerate() {
+                        let r = *r as usize;
+                        if r == 0 {
+                            continue;
+                        }
+                        grown[r] += 1;
+                        if edge_row || x == 0 || x + 1 == w {
+                            border[r] = true;
+                        }
+                        if z > 0.0 && !b[0].is_nan() {
+                            hy0[r] = hy0[r].min(b[1] * z);
+                            hy1[r] = hy1[r].max(b[1] * z);
+                        }
+                    }
                 }
             }
             let mut kept = vec![true; k + 1];
@@ -673,27 +731,33 @@ impl Masker {
                     kept: kept[r],
                 });
             }
-            for (p, r) in person.iter_mut().zip(&region) {
-                *p = *r > 0 && kept[*r as usize];
+            if k > 0 {
+                for (p, r) in sc.person.iter_mut().zip(region.iter()) {
+                    if *r > 0 && kept[*r as usize] {
+                        *p = 255;
+                        any_person = true;
+                    }
+                }
             }
         }
         // 8. Safety margin.
-        let person_bytes: Vec<u8> = person.iter().map(|p| if *p { 255 } else { 0 }).collect();
-        let person_bytes = if s.safety_margin > 0 && person.iter().any(|p| *p) {
-            bytes_of(&morph(
-                &mat_of(&person_bytes, w, h)?,
+        let person: &[u8] = if s.safety_margin > 0 && any_person {
+            morph(
+                &mat_ref(&sc.person, w, h)?,
+                &mut sc.margin_mat,
                 2 * s.safety_margin + 1,
                 false,
-            )?)?
+            )?;
+            bytes(&sc.margin_mat)?
         } else {
-            person_bytes
+            &sc.person
         };
         let mut person_pixels = 0;
-        for i in 0..n {
-            out.data[i] = if person_bytes[i] > 0 {
+        for ((o, &p), &c) in out.data.iter_mut().zip(person).zip(covered) {
+            *o = if p > 0 {
                 person_pixels += 1;
                 PERSON
-            } else if covered[i] {
+            } else if c {
                 STATIC
             } else {
                 UNKNOWN

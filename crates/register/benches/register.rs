@@ -75,18 +75,29 @@ fn thread_cpu_ns() -> Option<u64> {
 fn cpu_time(_c: &mut Criterion) {
     let rig = Rig::paper();
     let raw = frame(&rig);
-    let mut reg = Registrar::new(&rig, &RegisterOptions::default()).unwrap();
-    let mut out = reg.register(&raw).unwrap();
-    let n = 100;
-    if let Some(t0) = thread_cpu_ns() {
-        for _ in 0..n {
-            reg.register_into(&raw, &mut out).unwrap();
-        }
-        if let Some(t1) = thread_cpu_ns() {
-            println!(
-                "register_512x424_bilinear: {:.2} ms CPU time per frame (mean of {n})",
-                (t1 - t0) as f64 / n as f64 / 1e6
-            );
+    for (name, opts) in [
+        ("register_512x424_bilinear", RegisterOptions::default()),
+        (
+            "register_512x424_nearest_thermal",
+            RegisterOptions {
+                thermal_sampling: Sampling::Nearest,
+                ..RegisterOptions::default()
+            },
+        ),
+    ] {
+        let mut reg = Registrar::new(&rig, &opts).unwrap();
+        let mut out = reg.register(&raw).unwrap();
+        let n = 200;
+        if let Some(t0) = thread_cpu_ns() {
+            for _ in 0..n {
+                reg.register_into(&raw, &mut out).unwrap();
+            }
+            if let Some(t1) = thread_cpu_ns() {
+                println!(
+                    "{name}: {:.2} ms CPU time per frame (mean of {n})",
+                    (t1 - t0) as f64 / n as f64 / 1e6
+                );
+            }
         }
     }
 }

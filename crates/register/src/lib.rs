@@ -144,13 +144,23 @@ impl RegisterOptions {
     }
 }
 
-/// One target camera (colour or thermal) with its per-frame scratch buffers.
+/// A depth pixel seen by a target camera: where it lands and at what depth.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    /// Depth pixel index.
+    i: u32,
+    /// Z-buffer cell.
+    cell: u32,
+    u: f32,
+    v: f32,
+    z: f32,
+}
+
+/// One target camera (colour or thermal) with its per-rig tables and per-frame scratch.
 #[derive(Debug, Clone)]
 struct Target {
     width: usize,
     height: usize,
-    /// Row-major rotation and translation depth→target, f32.
-    r: [f32; 9],
     t: [f32; 3],
     k: [f32; 4],
     dist: [f32; 5],
@@ -163,9 +173,19 @@ struct Target {
     cell_inv: f32,
     grid_w: usize,
     grid_h: usize,
+    /// Per depth pixel, the depth camera's ray `(x, y, 1)` rotated into the target camera
+    /// (`R (x, y, 1)`, one array per coordinate), so `P_x = z_d · ray + t`; NaN where the
+    /// depth pixel has no bearing. Empty for an identity target.
+    ray_x: Vec<f32>,
+    ray_y: Vec<f32>,
+    ray_z: Vec<f32>,
+    /// Per-frame scratch: one depth row's projections (u, v, target depth or 0).
+    row_u: Vec<f32>,
+    row_v: Vec<f32>,
+    row_z: Vec<f32>,
     zbuf: Vec<f32>,
-    /// Per depth pixel: target pixel (u, v) and target depth; depth 0 = not seen.
-    proj: Vec<[f32; 3]>,
+    /// The depth pixels this target sees this frame, in pixel order.
+    seen: Vec<Seen>,
 }
 
 fn check_camera(name: &str, cam: &PinholeCamera) -> Result<(), RegisterError> {
@@ -200,23 +220,13 @@ fn monotonic_radius(cam: &PinholeCamera) -> f64 {
 impl Target {
     fn new(
         depth: &PinholeCamera,
+        bearings: &[[f32; 2]],
         cam: &PinholeCamera,
         target_from_depth: &Pose,
         cell_factor: f32,
     ) -> Target {
         let rot = target_from_depth.rotation.to_rotation_matrix().into_inner();
         let tr = target_from_depth.translation.vector;
-        let r = [
-            rot[(0, 0)] as f32,
-            rot[(0, 1)] as f32,
-            rot[(0, 2)] as f32,
-            rot[(1, 0)] as f32,
-            rot[(1, 1)] as f32,
-            rot[(1, 2)] as f32,
-            rot[(2, 0)] as f32,
-            rot[(2, 1)] as f32,
-            rot[(2, 2)] as f32,
-        ];
         let identity =
             cam == depth && target_from_depth.rotation.angle() < 1e-9 && tr.norm() < 1e-9;
         let d = cam.distortion.to_array();
@@ -230,10 +240,25 @@ impl Target {
         let cell = (ratio * cell_factor).max(1.0);
         let grid_w = ((cam.width as f32 / cell).ceil() as usize).max(1) + 1;
         let grid_h = ((cam.height as f32 / cell).ceil() as usize).max(1) + 1;
+        let n = if identity { 0 } else { bearings.len() };
+        let (mut ray_x, mut ray_y, mut ray_z) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        if !identity {
+            for b in bearings {
+                let (x, y) = (b[0] as f64, b[1] as f64);
+                let ray = |r: usize| (rot[(r, 0)] * x + rot[(r, 1)] * y + rot[(r, 2)]) as f32;
+                // NaN bearings stay NaN, so their target depth fails every test.
+                ray_x.push(ray(0));
+                ray_y.push(ray(1));
+                ray_z.push(ray(2));
+            }
+        }
         Target {
             width: cam.width,
             height: cam.height,
-            r,
             t: [tr.x as f32, tr.y as f32, tr.z as f32],
             k: [cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32],
             dist: d.map(|v| v as f32),
@@ -243,49 +268,42 @@ impl Target {
             cell_inv: 1.0 / cell,
             grid_w,
             grid_h,
+            ray_x,
+            ray_y,
+            ray_z,
+            row_u: Vec::new(),
+            row_v: Vec::new(),
+            row_z: Vec::new(),
             zbuf: Vec::new(),
-            proj: Vec::new(),
+            seen: Vec::new(),
         }
     }
 
-    /// Project every lifted depth pixel; fills `proj`.
-    fn project_all(&mut self, bearings: &[[f32; 2]], z: &[f32], depth_width: usize) {
+    /// Project one depth row (`z`, starting at depth pixel `base`) into the row scratch:
+    /// target (u, v) and target depth, 0 where not seen. Branch-free so it vectorises.
+    #[inline(always)]
+    fn project_row<const DISTORT: bool>(&mut self, base: usize, z: &[f32]) {
         let n = z.len();
-        self.proj.clear();
-        self.proj.resize(n, [0.0; 3]);
-        if self.identity {
-            for (i, (p, &zi)) in self.proj.iter_mut().zip(z).enumerate() {
-                if zi > 0.0 {
-                    *p = [(i % depth_width) as f32, (i / depth_width) as f32, zi];
-                }
-            }
-            return;
-        }
-        let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = self.r;
         let [t0, t1, t2] = self.t;
         let [fx, fy, cx, cy] = self.k;
         let [k1, k2, p1, p2, k3] = self.dist;
         let (umax, vmax) = (self.width as f32 - 0.5, self.height as f32 - 0.5);
         let r2_max = self.r2_max;
-        let has_distortion = self.has_distortion;
-        for ((p, b), &zi) in self.proj.iter_mut().zip(bearings).zip(z) {
-            if zi <= 0.0 || b[0].is_nan() {
-                continue;
-            }
-            let (x, y) = (b[0] * zi, b[1] * zi);
-            let zt = r6 * x + r7 * y + r8 * zi + t2;
-            if zt <= 1e-4 {
-                continue;
-            }
-            let xt = r0 * x + r1 * y + r2 * zi + t0;
-            let yt = r3 * x + r4 * y + r5 * zi + t1;
+        let ax = &self.ray_x[base..base + n];
+        let ay = &self.ray_y[base..base + n];
+        let az = &self.ray_z[base..base + n];
+        let ou = &mut self.row_u[..n];
+        let ov = &mut self.row_v[..n];
+        let oz = &mut self.row_z[..n];
+        for j in 0..n {
+            let zi = z[j];
+            let zt = zi * az[j] + t2;
+            let xt = zi * ax[j] + t0;
+            let yt = zi * ay[j] + t1;
             let inv = 1.0 / zt;
             let (mut xn, mut yn) = (xt * inv, yt * inv);
             let rr = xn * xn + yn * yn;
-            if rr > r2_max {
-                continue;
-            }
-            if has_distortion {
+            if DISTORT {
                 let radial = 1.0 + rr * (k1 + rr * (k2 + rr * k3));
                 let xd = xn * radial + 2.0 * p1 * xn * yn + p2 * (rr + 2.0 * xn * xn);
                 let yd = yn * radial + p1 * (rr + 2.0 * yn * yn) + 2.0 * p2 * xn * yn;
@@ -294,75 +312,102 @@ impl Target {
             }
             let u = fx * xn + cx;
             let v = fy * yn + cy;
-            if u >= -0.5 && v >= -0.5 && u < umax && v < vmax {
-                *p = [u, v, zt];
-            }
+            // NaN (no bearing) fails every comparison.
+            let ok = (zi > 0.0)
+                & (zt > 1e-4)
+                & (rr <= r2_max)
+                & (u >= -0.5)
+                & (v >= -0.5)
+                & (u < umax)
+                & (v < vmax);
+            ou[j] = u;
+            ov[j] = v;
+            oz[j] = if ok { zt } else { 0.0 };
         }
     }
 
-    #[inline]
-    fn cell(&self, u: f32, v: f32) -> usize {
-        let cx = ((u + 0.5) * self.cell_inv) as usize;
-        let cy = ((v + 0.5) * self.cell_inv) as usize;
-        cy.min(self.grid_h - 1) * self.grid_w + cx.min(self.grid_w - 1)
-    }
-
-    /// Forward z-buffer pass, then drop (set depth 0) every point behind its cell's nearest.
-    fn resolve_occlusion(&mut self, tol_abs: f32, tol_rel: f32) {
+    /// Project every lifted depth pixel, collect the seen ones in `seen` and, with
+    /// `occlusion`, splat their depths into the z-buffer.
+    fn project_all(&mut self, z: &[f32], depth_width: usize, occlusion: bool) {
+        self.seen.clear();
         if self.identity {
             return;
         }
-        self.zbuf.clear();
-        self.zbuf.resize(self.grid_w * self.grid_h, f32::INFINITY);
-        for i in 0..self.proj.len() {
-            let [u, v, z] = self.proj[i];
-            if z > 0.0 {
-                let c = self.cell(u, v);
-                if z < self.zbuf[c] {
-                    self.zbuf[c] = z;
-                }
-            }
+        if occlusion {
+            self.zbuf.clear();
+            self.zbuf.resize(self.grid_w * self.grid_h, f32::INFINITY);
         }
-        for i in 0..self.proj.len() {
-            let [u, v, z] = self.proj[i];
-            if z > 0.0 {
-                let c = self.cell(u, v);
-                if z > self.zbuf[c] + tol_abs + tol_rel * z {
-                    self.proj[i][2] = 0.0;
+        self.row_u.resize(depth_width, 0.0);
+        self.row_v.resize(depth_width, 0.0);
+        self.row_z.resize(depth_width, 0.0);
+        let (gw, gh) = (self.grid_w, self.grid_h);
+        let cell_inv = self.cell_inv;
+        for (row, zrow) in z.chunks_exact(depth_width).enumerate() {
+            let base = row * depth_width;
+            if self.has_distortion {
+                self.project_row::<true>(base, zrow);
+            } else {
+                self.project_row::<false>(base, zrow);
+            }
+            let rows = self.row_u.iter().zip(&self.row_v).zip(&self.row_z);
+            for (j, ((&u, &v), &zt)) in rows.enumerate() {
+                if zt > 0.0 {
+                    let gx = ((u + 0.5) * cell_inv) as usize;
+                    let gy = ((v + 0.5) * cell_inv) as usize;
+                    let cell = gy.min(gh - 1) * gw + gx.min(gw - 1);
+                    if occlusion {
+                        let c = &mut self.zbuf[cell];
+                        if zt < *c {
+                            *c = zt;
+                        }
+                    }
+                    self.seen.push(Seen {
+                        i: (base + j) as u32,
+                        cell: cell as u32,
+                        u,
+                        v,
+                        z: zt,
+                    });
                 }
             }
         }
     }
 
-    /// Sample `image` (`C` channels interleaved) at every seen point into `out` and `valid`.
+    /// Sample `image` (`C` channels interleaved) at every seen, unoccluded point into `out`
+    /// and `valid`; every other pixel gets 0.
     // Per-channel loops with a constant count avoid a memmove call per pixel.
     #[allow(clippy::manual_memcpy)]
     fn sample<const C: usize>(
         &self,
         image: &[u8],
         sampling: Sampling,
+        occlusion: Option<(f32, f32)>,
         out: &mut [u8],
         valid: &mut [u8],
     ) {
+        out.fill(0);
+        valid.fill(0);
         let (w, h) = (self.width, self.height);
-        let outs = out.chunks_exact_mut(C);
-        for ((o, p), ok) in outs.zip(&self.proj).zip(valid.iter_mut()) {
-            let [u, v, z] = *p;
-            if z <= 0.0 {
-                for oc in o.iter_mut() {
-                    *oc = 0;
-                }
-                *ok = 0;
+        let (occlusion, tol_abs, tol_rel) = match occlusion {
+            Some((a, r)) => (true, a, r),
+            None => (false, 0.0, 0.0),
+        };
+        for s in &self.seen {
+            let Seen { i, cell, u, v, z } = *s;
+            if occlusion && z > self.zbuf[cell as usize] + tol_abs + tol_rel * z {
                 continue;
             }
-            *ok = 255;
+            let i = i as usize;
+            valid[i] = 255;
+            let o = &mut out[i * C..i * C + C];
             match sampling {
                 Sampling::Nearest => {
                     let x = ((u + 0.5) as usize).min(w - 1);
                     let y = ((v + 0.5) as usize).min(h - 1);
                     let s = (y * w + x) * C;
+                    let p = &image[s..s + C];
                     for c in 0..C {
-                        o[c] = image[s + c];
+                        o[c] = p[c];
                     }
                 }
                 Sampling::Bilinear => {
@@ -380,11 +425,13 @@ impl Target {
                     let w11 = ax * ay;
                     let (s00, s10) = ((y0 * w + x0) * C, (y0 * w + x1) * C);
                     let (s01, s11) = ((y1 * w + x0) * C, (y1 * w + x1) * C);
+                    let (p00, p10) = (&image[s00..s00 + C], &image[s10..s10 + C]);
+                    let (p01, p11) = (&image[s01..s01 + C], &image[s11..s11 + C]);
                     for c in 0..C {
-                        let val = w00 * image[s00 + c] as f32
-                            + w10 * image[s10 + c] as f32
-                            + w01 * image[s01 + c] as f32
-                            + w11 * image[s11 + c] as f32;
+                        let val = w00 * p00[c] as f32
+                            + w10 * p10[c] as f32
+                            + w01 * p01[c] as f32
+                            + w11 * p11[c] as f32;
                         o[c] = (val + 0.5) as u8;
                     }
                 }
@@ -435,11 +482,22 @@ impl Registrar {
                 bearings.push(b);
             }
         }
-        let rgb = Target::new(d, &rig.rgb, &rig.rgb_from_depth, options.zbuffer_cell);
-        let thermal = rig
-            .thermal
-            .as_ref()
-            .map(|t| Target::new(d, &t.camera, &t.thermal_from_depth, options.zbuffer_cell));
+        let rgb = Target::new(
+            d,
+            &bearings,
+            &rig.rgb,
+            &rig.rgb_from_depth,
+            options.zbuffer_cell,
+        );
+        let thermal = rig.thermal.as_ref().map(|t| {
+            Target::new(
+                d,
+                &bearings,
+                &t.camera,
+                &t.thermal_from_depth,
+                options.zbuffer_cell,
+            )
+        });
         Ok(Registrar {
             rig: *rig,
             options: *options,
@@ -567,26 +625,56 @@ impl Registrar {
             *o = if z <= self.options.max_depth { z } else { 0.0 };
         }
         let o = self.options;
-        self.rgb.project_all(&self.bearings, &out.depth.data, w);
-        if o.occlusion {
-            self.rgb
-                .resolve_occlusion(o.occlusion_tolerance, o.occlusion_tolerance_rel);
-        }
-        self.rgb.sample::<3>(
-            &raw.rgb.data,
-            o.rgb_sampling,
-            &mut out.rgb.data,
-            &mut out.rgb_valid.data,
-        );
-        match (self.thermal.as_mut(), raw.thermal.as_ref()) {
-            (Some(t), Some(img)) => {
-                t.project_all(&self.bearings, &out.depth.data, w);
-                if o.occlusion {
-                    t.resolve_occlusion(o.occlusion_tolerance, o.occlusion_tolerance_rel);
+        let occlusion = o
+            .occlusion
+            .then_some((o.occlusion_tolerance, o.occlusion_tolerance_rel));
+        if self.rgb.identity {
+            // Pixel for pixel the depth camera: copy where there is depth.
+            let pixels = out
+                .rgb
+                .data
+                .chunks_exact_mut(3)
+                .zip(raw.rgb.data.chunks_exact(3));
+            let rest = out.rgb_valid.data.iter_mut().zip(&out.depth.data);
+            for ((o, p), (ok, &z)) in pixels.zip(rest) {
+                if z > 0.0 {
+                    o.copy_from_slice(p);
+                    *ok = 255;
+                } else {
+                    o.fill(0);
+                    *ok = 0;
                 }
+            }
+        } else {
+            self.rgb.project_all(&out.depth.data, w, o.occlusion);
+            self.rgb.sample::<3>(
+                &raw.rgb.data,
+                o.rgb_sampling,
+                occlusion,
+                &mut out.rgb.data,
+                &mut out.rgb_valid.data,
+            );
+        }
+        match (self.thermal.as_mut(), raw.thermal.as_ref()) {
+            (Some(t), Some(img)) if t.identity => {
+                for ((o, ok), (&g, &z)) in out
+                    .thermal
+                    .data
+                    .iter_mut()
+                    .zip(out.thermal_valid.data.iter_mut())
+                    .zip(img.data.iter().zip(&out.depth.data))
+                {
+                    let seen = z > 0.0;
+                    *o = if seen { g } else { 0 };
+                    *ok = if seen { 255 } else { 0 };
+                }
+            }
+            (Some(t), Some(img)) => {
+                t.project_all(&out.depth.data, w, o.occlusion);
                 t.sample::<1>(
                     &img.data,
                     o.thermal_sampling,
+                    occlusion,
                     &mut out.thermal.data,
                     &mut out.thermal_valid.data,
                 );
