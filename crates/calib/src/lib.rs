@@ -20,8 +20,8 @@
 //!   and the per-view board poses, intrinsics fixed, starting from the eq. 7–8 estimate
 //!   (`CALIB_USE_EXTRINSIC_GUESS`); Ceres lives in the C++ backend behind the one cxx bridge,
 //!   which other work owns. A three-camera problem would also share the reference camera's
-//!   board poses between the two pairs; the pairs alone reach 0.4–1.3 mm and 0.04–0.05° on
-//!   rendered sets with the intrinsics known (`tests/synth_e2e.rs`).
+//!   board poses between the two pairs; the pairs alone reach 0.5 / 2.2 mm and 0.09 / 0.05° on a
+//!   rendered set with every intrinsic estimated from its images (`tests/synth_e2e.rs`).
 //!
 //! Modules: [`board`], [`detect`] (robust detection), [`intrinsics`], [`extrinsics`],
 //! [`input`] (image folders, view matching), [`pipeline`] (the whole run), [`report`] (JSON,
