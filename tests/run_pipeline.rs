@@ -48,6 +48,16 @@ fn run_json(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
 }
 
+/// Mean share of the depth frame the run's mask called person.
+fn person_share(out: &Path) -> f64 {
+    let frames = run_json(out)["per_frame"].as_array().unwrap().clone();
+    frames
+        .iter()
+        .map(|f| f["person_share"].as_f64().unwrap())
+        .sum::<f64>()
+        / frames.len() as f64
+}
+
 #[test]
 fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
     let dir = tempfile::tempdir().unwrap();
@@ -85,6 +95,12 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
     let ta = std::fs::read_to_string(a.join("CameraTrajectory.txt")).unwrap();
     let tb = std::fs::read_to_string(b.join("CameraTrajectory.txt")).unwrap();
     assert_eq!(ta, tb, "two deterministic runs differ");
+    let (ma, mb) = (
+        std::fs::read(a.join("map.ply")).unwrap(),
+        std::fs::read(b.join("map.ply")).unwrap(),
+    );
+    assert!(ma.len() > 1000);
+    assert!(ma == mb, "two deterministic runs give different maps");
 }
 
 #[test]
@@ -94,19 +110,21 @@ fn walking_xyz_with_thermal_mask_within_2_5_cm_and_not_worse_than_without() {
     synth(&seq, "walking_xyz");
     let (masked, plain) = (dir.path().join("masked"), dir.path().join("plain"));
     let (s, m) = (seq.to_str().unwrap(), masked.to_str().unwrap());
-    rdhslam(&["run", s, m, "--deterministic", "-q"]);
+    rdhslam(&["run", s, m, "--deterministic", "--no-map", "-q"]);
     let p = plain.to_str().unwrap();
-    rdhslam(&["run", s, p, "--deterministic", "--no-thermal-mask", "-q"]);
+    rdhslam(&[
+        "run",
+        s,
+        p,
+        "--deterministic",
+        "--no-thermal-mask",
+        "--no-map",
+        "-q",
+    ]);
     let gt = seq.join("groundtruth.txt");
     let (m, nm) = ate(&gt, &masked.join("CameraTrajectory.txt"));
     let (p, np) = ate(&gt, &plain.join("CameraTrajectory.txt"));
-    let share: f64 = run_json(&masked)["per_frame"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|f| f["person_share"].as_f64().unwrap())
-        .sum::<f64>()
-        / 100.0;
+    let share = person_share(&masked);
     println!(
         "walking_xyz: masked ATE {:.2} cm ({nm} frames), unmasked {:.2} cm ({np} frames), \
          ratio {:.2}; mean person share {:.1}%",
@@ -120,6 +138,59 @@ fn walking_xyz_with_thermal_mask_within_2_5_cm_and_not_worse_than_without() {
     // The people cover a few per cent of this preset's frames, so the robust tracker copes
     // without the mask too; the mask must not make it worse.
     assert!(m <= 1.25 * p, "masked {m} m vs unmasked {p} m");
+}
+
+#[test]
+fn crowded_people_near_the_camera_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
+    // Four people walking 1-2 m in front of the camera cover about a third of the frame; the
+    // wide-thermal rig sees all of them (the paper's narrow thermal view sees only the centre).
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("crowded");
+    let s = seq.to_str().unwrap();
+    rdhslam(&[
+        "synth",
+        s,
+        "--preset",
+        "crowded",
+        "--rig",
+        "wide_thermal",
+        "--frames",
+        "90",
+        "-q",
+    ]);
+    let (masked, plain) = (dir.path().join("masked"), dir.path().join("plain"));
+    rdhslam(&[
+        "run",
+        s,
+        masked.to_str().unwrap(),
+        "--deterministic",
+        "--no-map",
+        "-q",
+    ]);
+    let p = plain.to_str().unwrap();
+    rdhslam(&[
+        "run",
+        s,
+        p,
+        "--deterministic",
+        "--no-thermal-mask",
+        "--no-map",
+        "-q",
+    ]);
+    let gt = seq.join("groundtruth.txt");
+    let (m, nm) = ate(&gt, &masked.join("CameraTrajectory.txt"));
+    let (u, nu) = ate(&gt, &plain.join("CameraTrajectory.txt"));
+    println!(
+        "crowded (wide thermal): masked ATE {:.2} cm ({nm}/90 tracked, person share {:.1}%), \
+         unmasked {:.2} cm ({nu}/90 tracked), ratio {:.1}",
+        m * 100.0,
+        person_share(&masked) * 100.0,
+        u * 100.0,
+        u / m
+    );
+    assert!(nm >= 85, "masked run tracked only {nm} of 90 frames");
+    assert!(m <= 0.025, "masked ATE RMSE {m} m");
+    assert!(u >= 5.0 * m, "unmasked {u} m is not 5x the masked {m} m");
 }
 
 #[test]
@@ -161,6 +232,8 @@ fn seven_scenes_through_the_cli_tracks_all_frames_within_3_cm() {
         "{e}"
     );
     rdhslam(&[&args[..], &["--no-thermal-mask", "-q"]].concat());
+    // The dense map of a real run: written and non-empty.
+    assert!(std::fs::metadata(out.join("map.ply")).unwrap().len() > 1000);
     let (rmse, n) = ate(
         &root.join("groundtruth.txt"),
         &out.join("CameraTrajectory.txt"),

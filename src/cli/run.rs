@@ -3,6 +3,7 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use rdhslam::pipeline::dense::{DenseSettings, Insertion};
 use rdhslam::pipeline::settings::RunSettings;
 use rdhslam::pipeline::{report, run as run_pipeline, MaskSource, RunConfig};
 use std::path::PathBuf;
@@ -12,8 +13,10 @@ use std::path::PathBuf;
 pub struct RunArgs {
     /// Sequence folder (rgb/, depth/, thermal/, the lists, calibration.yaml; see the README).
     pub sequence: PathBuf,
-    /// Output folder: CameraTrajectory.txt, KeyFrameTrajectory.txt (TUM, camera-to-world) and
-    /// run.json (settings, tracking states, counts, per-stage timings). Created if missing.
+    /// Output folder: CameraTrajectory.txt, KeyFrameTrajectory.txt (TUM, camera-to-world),
+    /// run.json (settings, tracking states, counts, per-stage timings) and the dense map:
+    /// map.ply and map.pcd (filtered coloured cloud), map.ot (ColorOcTree) and map.bt (binary
+    /// occupancy, as ROS octomap_server loads). Created if missing.
     pub out: PathBuf,
     /// Rig calibration file (default: SEQUENCE/calibration.yaml).
     #[arg(long, value_name = "FILE")]
@@ -41,6 +44,25 @@ pub struct RunArgs {
     /// Use only the first N frames.
     #[arg(long, value_name = "N")]
     pub max_frames: Option<usize>,
+    /// Skip the dense map (no map.ply, map.pcd, map.ot, map.bt).
+    #[arg(long)]
+    pub no_map: bool,
+    /// How the OctoMap is filled: `points` (the paper's: each filtered point a hit) or `rays`
+    /// (each keyframe's points ray-cast from its camera centre, clearing free space).
+    #[arg(long, value_enum, default_value = "points", value_name = "HOW")]
+    pub map_insertion: MapInsertion,
+    /// Grow the person mask by N pixels before removing people from the dense map.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub mask_dilation: usize,
+}
+
+/// `--map-insertion` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MapInsertion {
+    /// Each filtered point is a hit (no free space).
+    Points,
+    /// Ray casting from each keyframe's camera centre.
+    Rays,
 }
 
 /// Run the subcommand.
@@ -67,6 +89,14 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
         mask,
         deterministic: args.deterministic,
         max_frames: args.max_frames,
+        dense: (!args.no_map).then(|| DenseSettings {
+            mask_dilation: args.mask_dilation,
+            insertion: match args.map_insertion {
+                MapInsertion::Points => Insertion::Points,
+                MapInsertion::Rays => Insertion::Rays,
+            },
+            ..DenseSettings::default()
+        }),
     };
     let bar = if quiet {
         ProgressBar::hidden()
@@ -79,13 +109,13 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
         bar
     };
     let start = std::time::Instant::now();
-    let output = run_pipeline(&config, |done, total| {
+    let mut output = run_pipeline(&config, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    report::write_outputs(&args.out, &config, &output, wall)?;
+    report::write_outputs(&args.out, &config, &mut output, wall)?;
     if !quiet {
         let lost = output
             .frames
@@ -101,6 +131,18 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
             output.camera_trajectory.len(),
             output.keyframe_trajectory.len(),
         );
+        if let Some(d) = &output.dense {
+            let s = &d.stats;
+            println!(
+                "dense map: {} keyframes, {} -> {} (statistical) -> {} (voxel) points; \
+                 {} occupied OctoMap leaves",
+                s.keyframes_used,
+                s.points_stitched,
+                s.points_statistical,
+                s.points_voxel,
+                s.octomap_occupied_leaves
+            );
+        }
         println!("wrote {}", args.out.display());
     }
     Ok(())

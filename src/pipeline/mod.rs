@@ -1,18 +1,22 @@
 //! The whole pipeline on a recorded or synthetic sequence: read each raw frame triple, register
 //! RGB and thermal into the depth camera's frame (`rdh-register`), find the people in the thermal
 //! image (`rdh-mask`), resample onto the ideal pinhole camera ([`undistort`]), and track with the
-//! SLAM core ([`crate::slam::SlamSystem`]) using only static pixels. Outputs (TUM trajectories,
-//! `run.json`) are written by [`report`].
+//! SLAM core ([`crate::slam::SlamSystem`]) using only static pixels. The frames that become
+//! keyframes also feed the dense map ([`dense`]), built from the final keyframe poses at the end.
+//! Outputs (TUM trajectories, `run.json`, the map files) are written by [`report`].
 //!
 //! With the thermal mask off (`MaskSource::None`) the same code runs with no person pixels
 //! removed: the plain ORB-SLAM2-style baseline, never a weakened tracker.
 
+pub mod cloud_io;
+pub mod dense;
 pub mod report;
 pub mod settings;
 pub mod undistort;
 
 use crate::slam::{FrameStats, MappingStats, Pinhole, SlamSystem};
 use anyhow::{bail, Context, Result};
+use dense::{DenseMap, DenseMapper, DenseSettings};
 use rdh_core::sequence::read_gray_png;
 use rdh_core::{Rig, Sequence, SequenceOptions, Trajectory};
 use rdh_mask::{MaskSettings, Masker};
@@ -48,6 +52,8 @@ pub struct RunConfig {
     pub deterministic: bool,
     /// Use only the first N frames.
     pub max_frames: Option<usize>,
+    /// The dense map's parameters; `None` = no dense map.
+    pub dense: Option<DenseSettings>,
 }
 
 /// Per-stage time of the Rust side of one frame, ms.
@@ -93,6 +99,8 @@ pub struct RunOutput {
     pub rig: Rig,
     /// The calibration file used.
     pub calibration: PathBuf,
+    /// The dense map (`None` when not asked for).
+    pub dense: Option<DenseMap>,
 }
 
 /// The SLAM input built from one RDH frame.
@@ -158,6 +166,10 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         .settings
         .slam_settings(camera, width, height, config.deterministic);
     let mut slam = SlamSystem::new(&slam_settings)?;
+    let mut mapper = match &config.dense {
+        Some(settings) => Some(DenseMapper::new(settings.clone(), camera, width, height)?),
+        None => None,
+    };
     let mut frames = Vec::with_capacity(total);
     for index in 0..total {
         let mut times = PipelineTimes::default();
@@ -173,11 +185,27 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         let person = person_mask(config, &sequence, index, &rdh, &mut masker)?;
         times.ms_mask = ms(t);
         let t = std::time::Instant::now();
-        let input = slam_input(&rdh, person, config.settings.unknown, &undistorter)?;
+        let input = slam_input(
+            &rdh,
+            person.as_deref(),
+            config.settings.unknown,
+            &undistorter,
+        )?;
         times.ms_undistort = ms(t);
         let stats = slam
             .track(&input.gray, &input.depth, Some(&input.mask), raw.timestamp)
             .with_context(|| format!("tracking frame {index}"))?;
+        if let (Some(mapper), true) = (mapper.as_mut(), stats.keyframe) {
+            mapper
+                .capture(
+                    raw.timestamp,
+                    &rdh,
+                    person.as_deref(),
+                    &input.depth,
+                    &undistorter,
+                )
+                .with_context(|| format!("dense cloud of keyframe {index}"))?;
+        }
         frames.push(FrameRecord {
             index,
             timestamp: raw.timestamp,
@@ -188,13 +216,23 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         progress(index + 1, total);
     }
     slam.finish().context("finishing local mapping")?;
+    let keyframe_trajectory = slam.keyframe_trajectory();
+    let dense = match &mapper {
+        Some(mapper) => Some(
+            mapper
+                .build(&keyframe_trajectory)
+                .context("building the dense map")?,
+        ),
+        None => None,
+    };
     Ok(RunOutput {
         camera_trajectory: slam.camera_trajectory(),
-        keyframe_trajectory: slam.keyframe_trajectory(),
+        keyframe_trajectory,
         frames,
         mapping: slam.mapping_stats(),
         rig,
         calibration,
+        dense,
     })
 }
 
@@ -251,7 +289,7 @@ const MIN_VALID_SHARE: f32 = 0.5;
 
 fn slam_input(
     rdh: &rdh_core::RdhFrame,
-    person: Option<Vec<u8>>,
+    person: Option<&[u8]>,
     unknown: UnknownPolicy,
     undistorter: &Undistorter,
 ) -> Result<SlamInput> {
@@ -295,7 +333,7 @@ fn slam_input(
     }
     let mut person_pixels = 0;
     if let Some(person) = person {
-        for (u, &p) in usable.iter_mut().zip(&person) {
+        for (u, &p) in usable.iter_mut().zip(person) {
             person_pixels += usize::from(p == 255);
             if p == 255 || (p == 128 && unknown == UnknownPolicy::Exclude) {
                 *u = 0;

@@ -1,7 +1,9 @@
 //! The outputs of a run: `CameraTrajectory.txt` and `KeyFrameTrajectory.txt` (TUM,
 //! camera-to-world, the names ORB-SLAM2 uses) and `run.json` (settings, tracking states and
-//! counts per frame, local-mapping counters, median and mean time per stage). Each file is
-//! written to a temporary name and renamed.
+//! counts per frame, local-mapping counters, median and mean time per stage, and a `dense`
+//! section: settings, points after each stage, file sizes, time per stage) and the dense map
+//! (`map.ply`, `map.pcd`, `map.ot`, `map.bt`, see [`super::dense`]). Each file is written to a
+//! temporary name and renamed.
 
 use super::{FrameRecord, RunConfig, RunOutput};
 use crate::slam::TrackingState;
@@ -83,15 +85,20 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
             "local_mapping": stage(frames, |f| f.slam.ms_mapping),
             "slam_total": stage(frames, |f| f.slam.ms_total),
         },
+        "dense": output.dense.as_ref().map(|d| json!({
+            "settings": d.settings,
+            "stats": d.stats,
+        })),
         "per_frame": frames,
     })
 }
 
-/// Write the trajectories and run.json into `out` (created if needed).
+/// Write the trajectories, the dense map (when built; its file sizes and write times go into
+/// its stats) and run.json into `out` (created if needed).
 pub fn write_outputs(
     out: &Path,
     config: &RunConfig,
-    output: &RunOutput,
+    output: &mut RunOutput,
     wall_s: f64,
 ) -> Result<()> {
     std::fs::create_dir_all(out)
@@ -101,6 +108,9 @@ pub fn write_outputs(
         &out.join("KeyFrameTrajectory.txt"),
         &output.keyframe_trajectory,
     )?;
+    if let Some(dense) = output.dense.as_mut() {
+        super::dense::write_map(out, dense)?;
+    }
     let text = serde_json::to_string_pretty(&run_json(config, output, wall_s))?;
     write_atomic(&out.join("run.json"), text.as_bytes())?;
     Ok(())

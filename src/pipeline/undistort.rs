@@ -3,9 +3,9 @@
 //! keypoints; resampling here keeps the core free of distortion models).
 //!
 //! The maps are built once: every ideal pixel goes through the depth camera's distortion to a
-//! source pixel. `cv::remap` resamples grey bilinearly and depth and masks by nearest neighbour
-//! (interpolating depth across an edge would invent surfaces). A camera without distortion is
-//! passed through untouched.
+//! source pixel. `cv::remap` resamples grey bilinearly and depth, colour (for the dense map) and
+//! masks by nearest neighbour (interpolating depth across an edge would invent surfaces). A
+//! camera without distortion is passed through untouched.
 
 use anyhow::{Context, Result};
 use nalgebra::Point2;
@@ -65,12 +65,13 @@ impl Undistorter {
     fn apply<T: opencv::core::DataType + Copy + Default>(
         &self,
         data: Vec<T>,
+        channels: usize,
         interpolation: i32,
     ) -> Result<Vec<T>> {
         let Some((map_x, map_y)) = &self.maps else {
             return Ok(data);
         };
-        let src = Image::from_vec(self.width, self.height, 1, data)?.to_mat()?;
+        let src = Image::from_vec(self.width, self.height, channels, data)?.to_mat()?;
         let mut dst = Mat::default();
         remap(
             &src,
@@ -87,16 +88,23 @@ impl Undistorter {
 
     /// Grey image, bilinear; pixels mapped from outside the image become 0.
     pub fn gray(&self, data: Vec<u8>) -> Result<Vec<u8>> {
-        self.apply(data, INTER_LINEAR)
+        self.apply(data, 1, INTER_LINEAR)
     }
 
     /// A mask or label image, nearest neighbour; outside = 0.
     pub fn labels(&self, data: Vec<u8>) -> Result<Vec<u8>> {
-        self.apply(data, INTER_NEAREST)
+        self.apply(data, 1, INTER_NEAREST)
     }
 
     /// Depth in metres, nearest neighbour; outside = 0 (no measurement).
     pub fn depth(&self, data: Vec<f32>) -> Result<Vec<f32>> {
-        self.apply(data, INTER_NEAREST)
+        self.apply(data, 1, INTER_NEAREST)
+    }
+
+    /// Interleaved RGB (3 bytes a pixel), nearest neighbour like depth, so each ideal pixel's
+    /// colour and depth come from the same source pixel (a dense-map point is never coloured
+    /// with a blend across an edge); outside = black.
+    pub fn rgb(&self, data: Vec<u8>) -> Result<Vec<u8>> {
+        self.apply(data, 3, INTER_NEAREST)
     }
 }
