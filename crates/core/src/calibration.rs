@@ -167,28 +167,7 @@ impl Rig {
 
     /// Parse the text of a calibration file; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Rig> {
-        let fs = FileStorage::new(
-            text,
-            mode(&[
-                FileStorage_Mode::READ,
-                FileStorage_Mode::MEMORY,
-                FileStorage_Mode::FORMAT_YAML,
-            ]),
-            "",
-        )
-        .map_err(|e| CoreError::Parse {
-            path: path.to_path_buf(),
-            line: 0,
-            message: format!("not an OpenCV FileStorage YAML file: {}", e.message),
-        })?;
-        if !fs.is_opened()? {
-            return Err(CoreError::Parse {
-                path: path.to_path_buf(),
-                line: 0,
-                message: "not an OpenCV FileStorage YAML file".into(),
-            });
-        }
-        let r = Reader { fs, path };
+        let r = Reader::open(text, path)?;
         let depth = r.camera("depth")?;
         let depth_factor = r.real("depth_factor")?;
         if depth_factor <= 0.0 {
