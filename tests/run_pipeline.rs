@@ -7,7 +7,7 @@ use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::tum::read_tum;
 use rdhslam::core::{Distortion, PinholeCamera, Pose, Rig};
 use rdhslam::eval::{ape, AlignMode, ApeOptions};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
@@ -46,6 +46,21 @@ fn ate(gt: &Path, est: &Path) -> (f64, usize) {
 
 fn run_json(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
+}
+
+/// ATE of deterministic runs of `seq` with the thermal mask and without (`--no-map`):
+/// (masked RMSE, masked poses, unmasked RMSE, unmasked poses, the masked run's folder).
+fn masked_and_plain_ate(seq: &Path, dir: &Path) -> (f64, usize, f64, usize, PathBuf) {
+    let (masked, plain) = (dir.join("masked"), dir.join("plain"));
+    let s = seq.to_str().unwrap();
+    let common = ["--deterministic", "--no-map", "-q"];
+    rdhslam(&[&["run", s, masked.to_str().unwrap()][..], &common].concat());
+    let p = plain.to_str().unwrap();
+    rdhslam(&[&["run", s, p, "--no-thermal-mask"][..], &common].concat());
+    let gt = seq.join("groundtruth.txt");
+    let (m, nm) = ate(&gt, &masked.join("CameraTrajectory.txt"));
+    let (u, nu) = ate(&gt, &plain.join("CameraTrajectory.txt"));
+    (m, nm, u, nu, masked)
 }
 
 /// Mean share of the depth frame the run's mask called person.
@@ -108,22 +123,7 @@ fn walking_xyz_with_thermal_mask_within_2_5_cm_and_not_worse_than_without() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("walking");
     synth(&seq, "walking_xyz");
-    let (masked, plain) = (dir.path().join("masked"), dir.path().join("plain"));
-    let (s, m) = (seq.to_str().unwrap(), masked.to_str().unwrap());
-    rdhslam(&["run", s, m, "--deterministic", "--no-map", "-q"]);
-    let p = plain.to_str().unwrap();
-    rdhslam(&[
-        "run",
-        s,
-        p,
-        "--deterministic",
-        "--no-thermal-mask",
-        "--no-map",
-        "-q",
-    ]);
-    let gt = seq.join("groundtruth.txt");
-    let (m, nm) = ate(&gt, &masked.join("CameraTrajectory.txt"));
-    let (p, np) = ate(&gt, &plain.join("CameraTrajectory.txt"));
+    let (m, nm, p, np, masked) = masked_and_plain_ate(&seq, dir.path());
     let share = person_share(&masked);
     println!(
         "walking_xyz: masked ATE {:.2} cm ({nm} frames), unmasked {:.2} cm ({np} frames), \
@@ -158,28 +158,7 @@ fn crowded_people_near_the_camera_thermal_mask_within_2_5_cm_and_5x_better_than_
         "90",
         "-q",
     ]);
-    let (masked, plain) = (dir.path().join("masked"), dir.path().join("plain"));
-    rdhslam(&[
-        "run",
-        s,
-        masked.to_str().unwrap(),
-        "--deterministic",
-        "--no-map",
-        "-q",
-    ]);
-    let p = plain.to_str().unwrap();
-    rdhslam(&[
-        "run",
-        s,
-        p,
-        "--deterministic",
-        "--no-thermal-mask",
-        "--no-map",
-        "-q",
-    ]);
-    let gt = seq.join("groundtruth.txt");
-    let (m, nm) = ate(&gt, &masked.join("CameraTrajectory.txt"));
-    let (u, nu) = ate(&gt, &plain.join("CameraTrajectory.txt"));
+    let (m, nm, u, nu, masked) = masked_and_plain_ate(&seq, dir.path());
     println!(
         "crowded (wide thermal): masked ATE {:.2} cm ({nm}/90 tracked, person share {:.1}%), \
          unmasked {:.2} cm ({nu}/90 tracked), ratio {:.1}",
