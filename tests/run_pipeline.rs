@@ -118,26 +118,43 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
     assert!(ma == mb, "two deterministic runs give different maps");
 }
 
-#[test]
-fn walking_xyz_with_thermal_mask_within_2_5_cm_and_not_worse_than_without() {
+/// Renders `preset` (100 frames) with `rig`, runs it with and without the thermal mask and
+/// asserts the issue's walking criterion: every frame tracked, masked ATE ≤ 2.5 cm and at least
+/// 5x lower than without the mask.
+fn assert_walking_preset(preset: &str, rig: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("walking");
-    synth(&seq, "walking_xyz");
+    let seq = dir.path().join(preset);
+    let s = seq.to_str().unwrap();
+    rdhslam(&[
+        "synth", s, "--preset", preset, "--rig", rig, "--frames", FRAMES, "-q",
+    ]);
     let (m, nm, p, np, masked) = masked_and_plain_ate(&seq, dir.path());
-    let share = person_share(&masked);
     println!(
-        "walking_xyz: masked ATE {:.2} cm ({nm} frames), unmasked {:.2} cm ({np} frames), \
-         ratio {:.2}; mean person share {:.1}%",
+        "{preset} ({rig} rig): masked ATE {:.2} cm ({nm} frames, mask person share {:.1}%), \
+         unmasked {:.2} cm ({np} frames), ratio {:.1}",
         m * 100.0,
+        person_share(&masked) * 100.0,
         p * 100.0,
-        p / m,
-        share * 100.0
+        p / m
     );
-    assert_eq!(nm, 100);
+    assert_eq!(nm, 100, "masked run tracked only {nm} of 100 frames");
     assert!(m <= 0.025, "masked ATE RMSE {m} m");
-    // The people cover a few per cent of this preset's frames, so the robust tracker copes
-    // without the mask too; the mask must not make it worse.
-    assert!(m <= 1.25 * p, "masked {m} m vs unmasked {p} m");
+    assert!(p >= 5.0 * m, "unmasked {p} m is not 5x the masked {m} m");
+}
+
+// The walkers pass 0.9-1.7 m from the camera and spend long stretches near the image edges,
+// outside the paper rig's narrow thermal view (26 x 20 degrees), where the mask can only say
+// "unknown" (used as static by default): on the paper rig walking_xyz measures 2.08 cm masked vs
+// 34.0 cm unmasked, too close to the bound to assert. The wide-thermal rig sees them.
+
+#[test]
+fn walking_xyz_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
+    assert_walking_preset("walking_xyz", "wide_thermal");
+}
+
+#[test]
+fn walking_halfsphere_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
+    assert_walking_preset("walking_halfsphere", "wide_thermal");
 }
 
 #[test]
@@ -191,6 +208,9 @@ fn seven_scenes_through_the_cli_tracks_all_frames_within_3_cm() {
         rgb_from_depth: Pose::identity(),
         thermal: None,
     };
+    // The shipped calibration for 7-Scenes says the same.
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/7scenes_calibration.yaml");
+    assert_eq!(Rig::read(&shipped).unwrap(), rig);
     let calib = dir.path().join("calibration.yaml");
     rig.write(&calib).unwrap();
     let out = dir.path().join("run");

@@ -15,11 +15,11 @@ use std::time::Instant;
 pub enum PresetArg {
     /// No people; gentle handheld translation.
     Static,
-    /// Two people walking across the view at 1–4 m; the camera translates along its axes.
+    /// Three people walking slowly 0.9–1.7 m in front of the camera; it translates along its axes.
     WalkingXyz,
-    /// Two walkers; the camera moves on a half sphere of 0.45 m radius.
+    /// The walkers of walking_xyz; the camera moves on a half sphere of 0.45 m radius.
     WalkingHalfsphere,
-    /// Two walkers; the camera rotates about its three axes.
+    /// The walkers of walking_xyz; the camera rotates about its three axes.
     WalkingRpy,
     /// Two people sitting at a table, gesturing; the camera translates.
     Sitting,

@@ -150,11 +150,26 @@ fn masks_match_the_truth_on_walking_presets() {
         let (seq, truth) = synth(dir.path(), preset, rig_choice, 8);
         let rig = seq.rig.unwrap();
         let frames = registered(&seq);
-        let r = evaluate(&rig, &frames, &truth, &MaskSettings::default());
+        // The IoU is that of the detected silhouettes: the safety margin deliberately masks
+        // 2 px beyond them (reported too, not asserted).
+        let detected = MaskSettings {
+            safety_margin: 0,
+            ..MaskSettings::default()
+        };
+        let r = evaluate(&rig, &frames, &truth, &detected);
         report(&format!("{} / {}", preset.name(), rig_choice.name()), &r);
+        let with_margin = evaluate(&rig, &frames, &truth, &MaskSettings::default());
+        report(
+            &format!(
+                "{} / {} with the 2 px safety margin",
+                preset.name(),
+                rig_choice.name()
+            ),
+            &with_margin,
+        );
         let no_grow = MaskSettings {
             grow: None,
-            ..MaskSettings::default()
+            ..detected
         };
         let r0 = evaluate(&rig, &frames, &truth, &no_grow);
         report(

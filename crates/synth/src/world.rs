@@ -27,11 +27,13 @@ use std::f64::consts::FRAC_PI_2;
 pub enum Preset {
     /// No people; gentle handheld translation.
     Static,
-    /// Two people walking across the view; the camera translates along its axes.
+    /// Three slow walkers 0.9-1.7 m in front of the camera, together covering about a sixth of
+    /// the image on average and up to a third (as TUM's walking_xyz); the camera translates
+    /// along its axes.
     WalkingXyz,
-    /// Two walkers; the camera moves on a half sphere.
+    /// The walkers of `WalkingXyz`; the camera moves on a half sphere.
     WalkingHalfsphere,
-    /// Two walkers; the camera rotates about its axes.
+    /// The walkers of `WalkingXyz`; the camera rotates about its axes.
     WalkingRpy,
     /// Two people sitting at a table and gesturing; the camera translates.
     Sitting,
@@ -79,6 +81,7 @@ impl Preset {
     pub fn default_people(&self) -> usize {
         match self {
             Preset::Static => 0,
+            Preset::WalkingXyz | Preset::WalkingHalfsphere | Preset::WalkingRpy => 3,
             Preset::Crowded => 4,
             _ => 2,
         }
@@ -337,14 +340,26 @@ pub struct FrameImages {
     pub registered_thermal_valid: GrayImage,
 }
 
-fn walker(rng: &mut Rng, id: u8, center: [f64; 2], half_length: f64, radius: f64) -> PersonSpec {
+/// Walking speeds in m/s: brisk, and the slow pace of TUM's walking_* people, which stay in
+/// view long enough for a tracker without a mask to take their features for scenery.
+const BRISK_WALK: [f64; 2] = [1.0, 1.35];
+const SLOW_WALK: [f64; 2] = [0.4, 0.7];
+
+fn walker(
+    rng: &mut Rng,
+    id: u8,
+    center: [f64; 2],
+    half_length: f64,
+    radius: f64,
+    speed: [f64; 2],
+) -> PersonSpec {
     let path = Stadium {
         center,
         direction: rng.range(-0.15, 0.15),
         half_length,
         radius,
     };
-    let speed = rng.range(1.0, 1.35);
+    let speed = rng.range(speed[0], speed[1]);
     let start = rng.range(0.0, path.perimeter());
     PersonSpec::random(id, Behaviour::Walk { path, speed, start }, rng)
 }
@@ -403,20 +418,38 @@ impl World {
                 Preset::Loop => {
                     // Between the camera's path and the north wall's furniture.
                     let y = 8.0 - 1.0;
-                    walker(&mut rng, id, [5.0 + 0.8 * k as f64, y], 2.0, 0.15)
+                    walker(
+                        &mut rng,
+                        id,
+                        [5.0 + 0.8 * k as f64, y],
+                        2.0,
+                        0.15,
+                        BRISK_WALK,
+                    )
                 }
                 Preset::Crowded => {
                     let y = 2.9 + 0.3 * k as f64 + rng.range(-0.1, 0.1);
                     let x = 4.0 + rng.range(-0.3, 0.3);
                     let half = rng.range(0.5, 0.9);
-                    walker(&mut rng, id, [x, y], half, 0.3)
+                    walker(&mut rng, id, [x, y], half, 0.3, BRISK_WALK)
+                }
+                Preset::WalkingXyz | Preset::WalkingHalfsphere | Preset::WalkingRpy => {
+                    // As in TUM's walking_* sequences, the walkers pass close in front of the
+                    // camera and stay in its view for long stretches.
+                    // Paths 0.85-1.65 m ahead of the camera's base; the camera comes up to
+                    // 0.25 m closer, so a walker's body stays at least ~0.4 m from it.
+                    let y =
+                        2.85 + 0.4 * (k % 2) as f64 + rng.range(-0.1, 0.1) + 0.25 * (k / 2) as f64;
+                    let half = rng.range(0.6, 0.9);
+                    let x = 4.0 + rng.range(-0.3, 0.3);
+                    walker(&mut rng, id, [x, y], half, 0.15, SLOW_WALK)
                 }
                 _ => {
                     let y =
                         3.6 + 0.6 * (k % 2) as f64 + rng.range(-0.15, 0.15) + 0.2 * (k / 2) as f64;
                     let half = rng.range(1.5, 2.3);
                     let x = 4.0 + rng.range(-0.5, 0.5);
-                    walker(&mut rng, id, [x, y], half, 0.45)
+                    walker(&mut rng, id, [x, y], half, 0.45, BRISK_WALK)
                 }
             };
             people.push(person);

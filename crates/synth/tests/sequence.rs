@@ -102,7 +102,7 @@ fn folder_reads_back_through_the_sequence_reader() {
     assert_eq!(gt.poses[0].timestamp, seq.frames[0].timestamp);
     let people = read_people_jsonl(&dir.path().join("people.jsonl")).unwrap();
     assert_eq!(people.len(), 4);
-    assert_eq!(people[0].people.len(), 2);
+    assert_eq!(people[0].people.len(), 3);
     assert_eq!(people[0].people[0].parts.len(), 11);
     let mask_list = std::fs::read_to_string(dir.path().join("mask.txt")).unwrap();
     assert_eq!(mask_list.lines().filter(|l| !l.starts_with('#')).count(), 4);
