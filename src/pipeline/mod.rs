@@ -140,10 +140,9 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
     let total = config
         .max_frames
         .map_or(sequence.len(), |n| n.min(sequence.len()));
-    let mut registrar = Registrar::new(&rig, &RegisterOptions::default())
+    let registrar = Registrar::new(&rig, &RegisterOptions::default())
         .with_context(|| format!("{}: cannot register with this rig", calibration.display()))?;
-    let undistorter = Undistorter::new(&rig.depth)?;
-    let mut masker =
+    let masker =
         if needs_thermal {
             let settings = MaskSettings {
                 unknown_policy: config.settings.unknown,
@@ -155,6 +154,13 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         } else {
             None
         };
+    let mut preparer = Preparer {
+        config,
+        sequence: &sequence,
+        registrar,
+        masker,
+        undistorter: Undistorter::new(&rig.depth)?,
+    };
     let camera = Pinhole {
         fx: rig.depth.fx,
         fy: rig.depth.fy,
@@ -170,51 +176,57 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         Some(settings) => Some(DenseMapper::new(settings.clone(), camera, width, height)?),
         None => None,
     };
+    // The dense mapper resamples keyframes on the tracking side with its own tables.
+    let undistorter = Undistorter::new(&rig.depth)?;
     let mut frames = Vec::with_capacity(total);
-    for index in 0..total {
-        let mut times = PipelineTimes::default();
-        let t = std::time::Instant::now();
-        let raw = sequence.load(index)?;
-        times.ms_load = ms(t);
-        let t = std::time::Instant::now();
-        let rdh = registrar
-            .register(&raw)
-            .with_context(|| format!("registering frame {index}"))?;
-        times.ms_register = ms(t);
-        let t = std::time::Instant::now();
-        let person = person_mask(config, &sequence, index, &rdh, &mut masker)?;
-        times.ms_mask = ms(t);
-        let t = std::time::Instant::now();
-        let input = slam_input(
-            &rdh,
-            person.as_deref(),
-            config.settings.unknown,
-            &undistorter,
-        )?;
-        times.ms_undistort = ms(t);
-        let stats = slam
-            .track(&input.gray, &input.depth, Some(&input.mask), raw.timestamp)
-            .with_context(|| format!("tracking frame {index}"))?;
-        if let (Some(mapper), true) = (mapper.as_mut(), stats.keyframe) {
-            mapper
-                .capture(
-                    raw.timestamp,
-                    &rdh,
-                    person.as_deref(),
-                    &input.depth,
-                    &undistorter,
-                )
-                .with_context(|| format!("dense cloud of keyframe {index}"))?;
-        }
-        frames.push(FrameRecord {
-            index,
-            timestamp: raw.timestamp,
-            person_share: input.person_pixels as f64 / (width * height) as f64,
-            times,
-            slam: stats,
+    // Reading, registration and masking of the next frames run in their own thread while the
+    // current one is tracked; frames arrive in order, so results do not depend on timing.
+    std::thread::scope(|scope| -> Result<()> {
+        let (sender, receiver) = std::sync::mpsc::sync_channel::<Result<Prepared>>(PREFETCH);
+        scope.spawn(move || {
+            for index in 0..total {
+                let prepared = preparer.prepare(index);
+                let failed = prepared.is_err();
+                // A closed channel means tracking stopped early; nothing is left to do.
+                if sender.send(prepared).is_err() || failed {
+                    break;
+                }
+            }
         });
-        progress(index + 1, total);
-    }
+        for index in 0..total {
+            let frame = receiver
+                .recv()
+                .context("internal: the frame reader stopped early")??;
+            let stats = slam
+                .track(
+                    &frame.input.gray,
+                    &frame.input.depth,
+                    Some(&frame.input.mask),
+                    frame.timestamp,
+                )
+                .with_context(|| format!("tracking frame {index}"))?;
+            if let (Some(mapper), true) = (mapper.as_mut(), stats.keyframe) {
+                mapper
+                    .capture(
+                        frame.timestamp,
+                        &frame.rdh,
+                        frame.person.as_deref(),
+                        &frame.input.depth,
+                        &undistorter,
+                    )
+                    .with_context(|| format!("dense cloud of keyframe {index}"))?;
+            }
+            frames.push(FrameRecord {
+                index,
+                timestamp: frame.timestamp,
+                person_share: frame.input.person_pixels as f64 / (width * height) as f64,
+                times: frame.times,
+                slam: stats,
+            });
+            progress(index + 1, total);
+        }
+        Ok(())
+    })?;
     slam.finish().context("finishing local mapping")?;
     let keyframe_trajectory = slam.keyframe_trajectory();
     let dense = match &mapper {
@@ -234,6 +246,60 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         calibration,
         dense,
     })
+}
+
+/// Frames read and prepared ahead of tracking.
+const PREFETCH: usize = 3;
+
+/// One frame made ready for tracking.
+struct Prepared {
+    timestamp: f64,
+    rdh: rdh_core::RdhFrame,
+    person: Option<Vec<u8>>,
+    input: SlamInput,
+    times: PipelineTimes,
+}
+
+/// Everything that turns a raw frame into SLAM input: reading, registration, mask, resampling.
+struct Preparer<'a> {
+    config: &'a RunConfig,
+    sequence: &'a Sequence,
+    registrar: Registrar,
+    masker: Option<Masker>,
+    undistorter: Undistorter,
+}
+
+impl Preparer<'_> {
+    fn prepare(&mut self, index: usize) -> Result<Prepared> {
+        let mut times = PipelineTimes::default();
+        let t = std::time::Instant::now();
+        let raw = self.sequence.load(index)?;
+        times.ms_load = ms(t);
+        let t = std::time::Instant::now();
+        let rdh = self
+            .registrar
+            .register(&raw)
+            .with_context(|| format!("registering frame {index}"))?;
+        times.ms_register = ms(t);
+        let t = std::time::Instant::now();
+        let person = person_mask(self.config, self.sequence, index, &rdh, &mut self.masker)?;
+        times.ms_mask = ms(t);
+        let t = std::time::Instant::now();
+        let input = slam_input(
+            &rdh,
+            person.as_deref(),
+            self.config.settings.unknown,
+            &self.undistorter,
+        )?;
+        times.ms_undistort = ms(t);
+        Ok(Prepared {
+            timestamp: raw.timestamp,
+            rdh,
+            person,
+            input,
+            times,
+        })
+    }
 }
 
 fn ms(t: std::time::Instant) -> f64 {

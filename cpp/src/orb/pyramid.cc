@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -47,6 +48,32 @@ void mark_border(cv::Mat& forbidden, int radius) {
   forbidden(cv::Rect(std::max(0, w - r), 0, std::min(r, w), h)).setTo(255);
 }
 
+// Level pixels whose disc of `radius` level pixels may touch a masked level-0 pixel, from the
+// level-0 distance map sampled at the level pixel's centre. A level pixel spans s level-0
+// pixels (s = level-0 size / level size); the bound adds the footprint's half diagonal and
+// the sampling's rounding, so the result covers every position the patch could reach.
+cv::Mat forbidden_at_level(const cv::Mat& distance, cv::Size size, int radius) {
+  const double sx = static_cast<double>(distance.cols) / size.width;
+  const double sy = static_cast<double>(distance.rows) / size.height;
+  const double s = std::max(sx, sy);
+  const float limit = static_cast<float>((radius + 0.7072) * s + 0.7072 + 0.5);
+  std::vector<int> columns(static_cast<std::size_t>(size.width));
+  for (int x = 0; x < size.width; ++x) {
+    const long c = std::lround((x + 0.5) * sx - 0.5);
+    columns[static_cast<std::size_t>(x)] = static_cast<int>(std::clamp(c, 0L, long{distance.cols - 1}));
+  }
+  cv::Mat out(size, CV_8UC1);
+  for (int y = 0; y < size.height; ++y) {
+    const long r = std::clamp(std::lround((y + 0.5) * sy - 0.5), 0L, long{distance.rows - 1});
+    const float* d = distance.ptr<float>(static_cast<int>(r));
+    std::uint8_t* o = out.ptr<std::uint8_t>(y);
+    for (int x = 0; x < size.width; ++x) {
+      o[x] = d[columns[static_cast<std::size_t>(x)]] <= limit ? 255 : 0;
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<cv::Mat> build_forbidden_pyramid(const cv::Mat& mask, const std::vector<cv::Mat>& levels,
@@ -58,32 +85,22 @@ std::vector<cv::Mat> build_forbidden_pyramid(const cv::Mat& mask, const std::vec
                                 std::to_string(levels[0].cols) + "x" +
                                 std::to_string(levels[0].rows) + ")");
   }
+  // One exact Euclidean distance transform at level 0 serves every level (one per level cost
+  // as much as the rest of the extraction).
+  cv::Mat distance;
+  if (has_mask && cv::countNonZero(mask) > 0) {
+    const cv::Mat free = mask == 0;
+    cv::distanceTransform(free, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  }
   std::vector<cv::Mat> forbidden;
   forbidden.reserve(levels.size());
-  // Float area resampling, so that a masked pixel covering a sliver of a level pixel still
-  // leaves a value > 0 there (8-bit rounding would drop it).
-  cv::Mat masked_f;
-  if (has_mask) {
-    cv::Mat binary = mask > 0;
-    binary.convertTo(masked_f, CV_32F);
-  }
   for (std::size_t l = 0; l < levels.size(); ++l) {
     const cv::Size size = levels[l].size();
     cv::Mat out(size, CV_8UC1, cv::Scalar(0));
-    if (has_mask) {
-      if (l > 0) {
-        cv::Mat down;
-        cv::resize(masked_f, down, size, 0, 0, cv::INTER_AREA);
-        masked_f = down;
-      }
-      cv::Mat level_mask = masked_f > 0.0F;
-      if (cv::countNonZero(level_mask) > 0) {
-        // Distance from each pixel to the nearest masked pixel (exact Euclidean).
-        cv::Mat free = level_mask == 0;
-        cv::Mat distance;
-        cv::distanceTransform(free, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
-        out = distance <= static_cast<float>(patch_radius);
-      }
+    if (!distance.empty() && l == 0) {
+      out = distance <= static_cast<float>(patch_radius);
+    } else if (!distance.empty()) {
+      out = forbidden_at_level(distance, size, patch_radius);
     }
     mark_border(out, patch_radius);
     forbidden.push_back(out);

@@ -1,10 +1,11 @@
 // Image and mask pyramids of the ORB extractor.
 //
 // Level l is the input scaled by 1 / scale^l (cv::resize, bilinear, each level from the one
-// before, as ORB-SLAM2 does). The mask pyramid is conservative: a level pixel is masked when any
-// input pixel under its footprint is masked (area resampling, then "> 0"), and each level's mask
-// is then dilated by a disc so that "forbidden" marks every position whose patch of the given
-// radius would touch a masked pixel. Masks are CV_8U, 255 = masked, 0 = usable.
+// before, as ORB-SLAM2 does). The mask pyramid is conservative: "forbidden" marks every level
+// position whose patch of the given radius could touch a masked input pixel (from the input's
+// distance transform, with a bound for the level pixel's footprint), so a level's forbidden
+// zone may be up to about one level pixel wider than the exact one. Masks are CV_8U,
+// 255 = masked, 0 = usable.
 #pragma once
 
 #include <opencv2/core.hpp>
