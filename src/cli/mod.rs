@@ -1,5 +1,6 @@
 //! The `rdhslam` command line: one module per subcommand.
 
+pub mod bench;
 pub mod calibrate;
 pub mod eval;
 pub mod mask;
@@ -52,6 +53,10 @@ pub enum Command {
     /// Find the people in each frame's thermal image: person / static / unknown masks in the
     /// depth frame and overlay PNGs.
     Mask(mask::MaskArgs),
+    /// The benchmark suite: synthetic presets over several seeds with and without the thermal
+    /// mask (plus an optional real sequence); prints and writes a markdown table of ATE, RPE,
+    /// tracked frames, tracking time and pipeline speed.
+    Bench(bench::BenchArgs),
 }
 
 /// Run the parsed command line.
@@ -64,5 +69,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Register(args) => register::run(&args, cli.quiet),
         Command::Mask(args) => mask::run(&args, cli.quiet),
         Command::Run(args) => run::run(&args, cli.quiet),
+        Command::Bench(args) => bench::run(&args, cli.quiet),
     }
 }

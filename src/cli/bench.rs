@@ -1,0 +1,325 @@
+//! `rdhslam bench`: the benchmark suite. Every synthetic preset is rendered for several seeds
+//! and run with the thermal mask and without it (deterministic mode, no dense map); a real
+//! sequence with ground truth can be added (run without the mask: it has no thermal stream).
+//! Prints a markdown table of medians over the seeds and writes it with the per-run figures to
+//! `OUT/bench.md` and `OUT/bench.json`.
+
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use rdh_synth::world::{Preset, RigChoice, SequenceConfig};
+use rdhslam::core::atomic::write_atomic;
+use rdhslam::core::tum::read_tum;
+use rdhslam::eval::{ape, rpe, AlignMode, ApeOptions, RpeOptions};
+use rdhslam::pipeline::settings::RunSettings;
+use rdhslam::pipeline::{report, run as run_pipeline, MaskSource, RunConfig};
+use rdhslam::slam::TrackingState;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::synth::RigArg;
+
+/// Presets of the default suite (`loop` needs at least 1200 frames to close; add it with
+/// `--presets loop --frames 1200`).
+const DEFAULT_PRESETS: &str =
+    "static,walking_xyz,walking_halfsphere,walking_rpy,sitting,warm_distractors";
+
+/// Arguments of `rdhslam bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Folder for the rendered sequences (OUT/sequences), the runs (OUT/runs) and the table
+    /// (OUT/bench.md, OUT/bench.json). Sequences already rendered there are reused.
+    pub out: PathBuf,
+    /// Synthetic presets, comma-separated (static, walking_xyz, walking_halfsphere,
+    /// walking_rpy, sitting, loop, warm_distractors, crowded); empty = none.
+    #[arg(long, value_delimiter = ',', default_value = DEFAULT_PRESETS)]
+    pub presets: Vec<String>,
+    /// Seeds of the synthetic sequences, comma-separated; the table shows medians over them.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
+    pub seeds: Vec<u64>,
+    /// Frames per synthetic sequence (30 per second).
+    #[arg(long, default_value_t = 300)]
+    pub frames: usize,
+    /// Rig of the synthetic sequences.
+    #[arg(long, value_enum, default_value_t = RigArg::Paper)]
+    pub rig: RigArg,
+    /// A real RGB-D sequence with groundtruth.txt (TUM layout), e.g. ../shared/data/7scenes-50;
+    /// it has no thermal stream, so it runs without the mask.
+    #[arg(long)]
+    pub real: Option<PathBuf>,
+    /// The real sequence's rig calibration (default: REAL/calibration.yaml).
+    #[arg(long)]
+    pub real_calibration: Option<PathBuf>,
+    /// Algorithm settings file for every run (default: the built-in defaults,
+    /// config/settings.yaml).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+}
+
+/// What one run measured.
+#[derive(Clone, Debug, serde::Serialize)]
+struct RunFigures {
+    ate_rmse_m: f64,
+    rpe_rmse_m: f64,
+    frames: usize,
+    tracked: usize,
+    tracking_median_ms: f64,
+    tracking_mean_ms: f64,
+    fps: f64,
+}
+
+/// One table row's runs: per seed, with and without the mask.
+#[derive(Clone, Debug, serde::Serialize)]
+struct Row {
+    sequence: String,
+    rig: String,
+    seeds: Vec<u64>,
+    masked: Vec<RunFigures>,
+    unmasked: Vec<RunFigures>,
+}
+
+fn parse_presets(names: &[String]) -> Result<Vec<Preset>> {
+    names
+        .iter()
+        .filter(|n| !n.trim().is_empty())
+        .map(|n| {
+            Preset::parse(n.trim()).with_context(|| {
+                let all: Vec<&str> = Preset::ALL.iter().map(|p| p.name()).collect();
+                format!(
+                    "--presets: unknown preset `{n}` (known: {})",
+                    all.join(", ")
+                )
+            })
+        })
+        .collect()
+}
+
+fn rig_choice(rig: RigArg) -> RigChoice {
+    match rig {
+        RigArg::Paper => RigChoice::Paper,
+        RigArg::WideThermal => RigChoice::WideThermal,
+    }
+}
+
+/// Render the sequence unless a complete one (synth.json is written last) is already there.
+fn ensure_sequence(config: &SequenceConfig, dir: &Path, bar: &ProgressBar) -> Result<()> {
+    if dir.join("synth.json").is_file() && dir.join("groundtruth.txt").is_file() {
+        return Ok(());
+    }
+    bar.set_message(format!("rendering {}", dir.display()));
+    rdh_synth::write_sequence(config, dir, true, &|_| {})
+        .with_context(|| format!("rendering {}", dir.display()))?;
+    Ok(())
+}
+
+fn run_one(
+    sequence: &Path,
+    calibration: Option<&Path>,
+    settings: &RunSettings,
+    mask: MaskSource,
+    out: &Path,
+) -> Result<RunFigures> {
+    let config = RunConfig {
+        sequence: sequence.to_path_buf(),
+        calibration: calibration.map(Path::to_path_buf),
+        settings: *settings,
+        mask,
+        deterministic: true,
+        max_frames: None,
+        dense: None,
+    };
+    let start = Instant::now();
+    let mut output = run_pipeline(&config, |_, _| {})?;
+    let wall = start.elapsed().as_secs_f64();
+    report::write_outputs(out, &config, &mut output, wall)?;
+    let gt_path = sequence.join("groundtruth.txt");
+    let gt = read_tum(&gt_path).with_context(|| format!("reading {}", gt_path.display()))?;
+    let est = &output.camera_trajectory;
+    let ate = ape(
+        &gt,
+        est,
+        &ApeOptions {
+            align: AlignMode::Se3,
+            ..ApeOptions::default()
+        },
+    )
+    .with_context(|| format!("ATE of {}", out.display()))?;
+    let rpe = rpe(&gt, est, &RpeOptions::default())
+        .with_context(|| format!("RPE of {}", out.display()))?;
+    let tracking: Vec<f64> = output.frames.iter().map(|f| f.slam.ms_tracking()).collect();
+    let (median, mean) = report::median_mean(&tracking);
+    Ok(RunFigures {
+        ate_rmse_m: ate.stats.rmse,
+        rpe_rmse_m: rpe.stats.rmse,
+        frames: output.frames.len(),
+        tracked: output
+            .frames
+            .iter()
+            .filter(|f| f.slam.state == TrackingState::Ok)
+            .count(),
+        tracking_median_ms: median,
+        tracking_mean_ms: mean,
+        fps: output.frames.len() as f64 / wall.max(1e-9),
+    })
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    Some(report::median_mean(&std::mem::take(&mut v)).0)
+}
+
+fn cell(v: Option<f64>, scale: f64, digits: usize) -> String {
+    v.map_or_else(|| "–".to_owned(), |x| format!("{:.*}", digits, x * scale))
+}
+
+/// The markdown table: medians over seeds.
+fn table(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| sequence | rig | seeds | frames | ATE masked [cm] | ATE unmasked [cm] | ratio | \
+         RPE masked [cm/frame] | RPE unmasked [cm/frame] | tracked masked | tracked unmasked | \
+         tracking median [ms] | pipeline FPS |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let m =
+            |f: fn(&RunFigures) -> f64, runs: &[RunFigures]| median(runs.iter().map(f).collect());
+        let ate_m = m(|f| f.ate_rmse_m, &r.masked);
+        let ate_u = m(|f| f.ate_rmse_m, &r.unmasked);
+        let ratio = match (ate_m, ate_u) {
+            (Some(a), Some(b)) if a > 0.0 => format!("{:.1}", b / a),
+            _ => "–".to_owned(),
+        };
+        // Timing of the runs the product makes: masked when there is a mask.
+        let timed = if r.masked.is_empty() {
+            &r.unmasked
+        } else {
+            &r.masked
+        };
+        let frames = timed.first().map_or(0, |f| f.frames);
+        let tracked = |runs: &[RunFigures]| {
+            median(runs.iter().map(|f| f.tracked as f64).collect())
+                .map_or_else(|| "–".to_owned(), |t| format!("{t:.0}/{frames}"))
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.sequence,
+            r.rig,
+            r.seeds.len().max(1),
+            frames,
+            cell(ate_m, 100.0, 2),
+            cell(ate_u, 100.0, 2),
+            ratio,
+            cell(m(|f| f.rpe_rmse_m, &r.masked), 100.0, 3),
+            cell(m(|f| f.rpe_rmse_m, &r.unmasked), 100.0, 3),
+            tracked(&r.masked),
+            tracked(&r.unmasked),
+            cell(m(|f| f.tracking_median_ms, timed), 1.0, 1),
+            cell(m(|f| f.fps, timed), 1.0, 1),
+        ));
+    }
+    s
+}
+
+/// Run `rdhslam bench`.
+pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
+    let presets = parse_presets(&args.presets)?;
+    if presets.is_empty() && args.real.is_none() {
+        bail!("nothing to run: give --presets or --real");
+    }
+    if !presets.is_empty() && args.seeds.is_empty() {
+        bail!("--seeds: give at least one seed");
+    }
+    let settings = match &args.settings {
+        Some(path) => RunSettings::read(path)?,
+        None => RunSettings::default(),
+    };
+    let rig = rig_choice(args.rig);
+    let runs_total = presets.len() * args.seeds.len() * 2 + usize::from(args.real.is_some());
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(runs_total as u64);
+        bar.set_style(
+            ProgressStyle::with_template("bench [{bar:30}] {pos}/{len} runs, {elapsed} ({msg})")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    };
+    let mut rows = Vec::new();
+    for &preset in &presets {
+        let mut row = Row {
+            sequence: preset.name().to_owned(),
+            rig: rig.name().to_owned(),
+            seeds: args.seeds.clone(),
+            masked: Vec::new(),
+            unmasked: Vec::new(),
+        };
+        for &seed in &args.seeds {
+            let name = format!(
+                "{}_{}_seed{seed}_{}f",
+                preset.name(),
+                rig.name(),
+                args.frames
+            );
+            let seq = args.out.join("sequences").join(&name);
+            let config = SequenceConfig {
+                preset,
+                frames: args.frames,
+                seed,
+                rig,
+                ..SequenceConfig::default()
+            };
+            ensure_sequence(&config, &seq, &bar)?;
+            let runs = args.out.join("runs").join(&name);
+            for (mask, dir, into) in [
+                (MaskSource::Thermal, "masked", &mut row.masked),
+                (MaskSource::None, "unmasked", &mut row.unmasked),
+            ] {
+                bar.set_message(format!("{name} {dir}"));
+                into.push(run_one(&seq, None, &settings, mask, &runs.join(dir))?);
+                bar.inc(1);
+            }
+        }
+        rows.push(row);
+    }
+    if let Some(real) = &args.real {
+        let name = real
+            .file_name()
+            .map_or_else(|| "real".to_owned(), |n| n.to_string_lossy().into_owned());
+        bar.set_message(format!("{name} unmasked"));
+        let figures = run_one(
+            real,
+            args.real_calibration.as_deref(),
+            &settings,
+            MaskSource::None,
+            &args.out.join("runs").join(&name).join("unmasked"),
+        )?;
+        bar.inc(1);
+        rows.push(Row {
+            sequence: name,
+            rig: "real (no thermal)".to_owned(),
+            seeds: Vec::new(),
+            masked: Vec::new(),
+            unmasked: vec![figures],
+        });
+    }
+    bar.finish_and_clear();
+    let table = table(&rows);
+    let header = "Deterministic runs, medians over seeds; ATE = RMSE after SE(3) alignment, \
+                  RPE = RMSE of the frame-to-frame translation error; tracking = per-frame time \
+                  of the SLAM core without local mapping.\n\n";
+    write_atomic(
+        &args.out.join("bench.md"),
+        format!("{header}{table}").as_bytes(),
+    )?;
+    write_atomic(
+        &args.out.join("bench.json"),
+        serde_json::to_string_pretty(&rows)?.as_bytes(),
+    )?;
+    if !quiet {
+        print!("{table}");
+        println!("wrote {}", args.out.join("bench.md").display());
+    }
+    Ok(())
+}
