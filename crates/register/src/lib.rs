@@ -40,7 +40,12 @@
 
 use nalgebra::Point2;
 use rdh_core::image::{DepthImage, GrayImage, RgbImage};
-use rdh_core::{PinholeCamera, Pose, RawFrame, RdhFrame, Rig};
+use rdh_core::{PinholeCamera, RawFrame, RdhFrame, Rig};
+
+mod sample;
+mod target;
+
+use target::Target;
 
 /// Everything that can go wrong while registering a frame.
 #[derive(Debug, thiserror::Error)]
@@ -144,50 +149,6 @@ impl RegisterOptions {
     }
 }
 
-/// A depth pixel seen by a target camera: where it lands and at what depth.
-#[derive(Debug, Clone, Copy)]
-struct Seen {
-    /// Depth pixel index.
-    i: u32,
-    /// Z-buffer cell.
-    cell: u32,
-    u: f32,
-    v: f32,
-    z: f32,
-}
-
-/// One target camera (colour or thermal) with its per-rig tables and per-frame scratch.
-#[derive(Debug, Clone)]
-struct Target {
-    width: usize,
-    height: usize,
-    t: [f32; 3],
-    k: [f32; 4],
-    dist: [f32; 5],
-    has_distortion: bool,
-    /// Largest accepted squared radius of undistorted normalised coordinates.
-    r2_max: f32,
-    /// Pixel-for-pixel the depth camera.
-    identity: bool,
-    /// Target pixels per z-buffer cell, and the grid.
-    cell_inv: f32,
-    grid_w: usize,
-    grid_h: usize,
-    /// Per depth pixel, the depth camera's ray `(x, y, 1)` rotated into the target camera
-    /// (`R (x, y, 1)`, one array per coordinate), so `P_x = z_d · ray + t`; NaN where the
-    /// depth pixel has no bearing. Empty for an identity target.
-    ray_x: Vec<f32>,
-    ray_y: Vec<f32>,
-    ray_z: Vec<f32>,
-    /// Per-frame scratch: one depth row's projections (u, v, target depth or 0).
-    row_u: Vec<f32>,
-    row_v: Vec<f32>,
-    row_z: Vec<f32>,
-    zbuf: Vec<f32>,
-    /// The depth pixels this target sees this frame, in pixel order.
-    seen: Vec<Seen>,
-}
-
 fn check_camera(name: &str, cam: &PinholeCamera) -> Result<(), RegisterError> {
     let finite = [cam.fx, cam.fy, cam.cx, cam.cy]
         .iter()
@@ -199,245 +160,6 @@ fn check_camera(name: &str, cam: &PinholeCamera) -> Result<(), RegisterError> {
         )));
     }
     Ok(())
-}
-
-/// The radius (undistorted, normalised) up to which the radial model is monotonic, i.e.
-/// `d/dr (r · radial(r)) > 0`; infinity when it always is (scanned up to r = 10).
-fn monotonic_radius(cam: &PinholeCamera) -> f64 {
-    let d = cam.distortion;
-    let mut r: f64 = 0.0;
-    while r < 10.0 {
-        let r2 = r * r;
-        let deriv = 1.0 + 3.0 * d.k1 * r2 + 5.0 * d.k2 * r2 * r2 + 7.0 * d.k3 * r2 * r2 * r2;
-        if deriv <= 0.0 {
-            return r;
-        }
-        r += 0.001;
-    }
-    f64::INFINITY
-}
-
-impl Target {
-    fn new(
-        depth: &PinholeCamera,
-        bearings: &[[f32; 2]],
-        cam: &PinholeCamera,
-        target_from_depth: &Pose,
-        cell_factor: f32,
-    ) -> Target {
-        let rot = target_from_depth.rotation.to_rotation_matrix().into_inner();
-        let tr = target_from_depth.translation.vector;
-        let identity =
-            cam == depth && target_from_depth.rotation.angle() < 1e-9 && tr.norm() < 1e-9;
-        let d = cam.distortion.to_array();
-        // Accept radii up to where the model stops being monotonic (or 3x the image's
-        // half-diagonal in normalised units when that is smaller: farther points never land
-        // inside the image with a sane lens).
-        let half_diag =
-            ((cam.width as f64 / cam.fx).powi(2) + (cam.height as f64 / cam.fy).powi(2)).sqrt();
-        let r_max = monotonic_radius(cam).min(3.0 * half_diag);
-        let ratio = (cam.fx / depth.fx).max(1.0) as f32;
-        let cell = (ratio * cell_factor).max(1.0);
-        let grid_w = ((cam.width as f32 / cell).ceil() as usize).max(1) + 1;
-        let grid_h = ((cam.height as f32 / cell).ceil() as usize).max(1) + 1;
-        let n = if identity { 0 } else { bearings.len() };
-        let (mut ray_x, mut ray_y, mut ray_z) = (
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-            Vec::with_capacity(n),
-        );
-        if !identity {
-            for b in bearings {
-                let (x, y) = (b[0] as f64, b[1] as f64);
-                let ray = |r: usize| (rot[(r, 0)] * x + rot[(r, 1)] * y + rot[(r, 2)]) as f32;
-                // NaN bearings stay NaN, so their target depth fails every test.
-                ray_x.push(ray(0));
-                ray_y.push(ray(1));
-                ray_z.push(ray(2));
-            }
-        }
-        Target {
-            width: cam.width,
-            height: cam.height,
-            t: [tr.x as f32, tr.y as f32, tr.z as f32],
-            k: [cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32],
-            dist: d.map(|v| v as f32),
-            has_distortion: !cam.distortion.is_zero(),
-            r2_max: (r_max * r_max).min(f32::MAX as f64) as f32,
-            identity,
-            cell_inv: 1.0 / cell,
-            grid_w,
-            grid_h,
-            ray_x,
-            ray_y,
-            ray_z,
-            row_u: Vec::new(),
-            row_v: Vec::new(),
-            row_z: Vec::new(),
-            zbuf: Vec::new(),
-            seen: Vec::new(),
-        }
-    }
-
-    /// Project one depth row (`z`, starting at depth pixel `base`) into the row scratch:
-    /// target (u, v) and target depth, 0 where not seen. Branch-free so it vectorises.
-    #[inline(always)]
-    fn project_row<const DISTORT: bool>(&mut self, base: usize, z: &[f32]) {
-        let n = z.len();
-        let [t0, t1, t2] = self.t;
-        let [fx, fy, cx, cy] = self.k;
-        let [k1, k2, p1, p2, k3] = self.dist;
-        let (umax, vmax) = (self.width as f32 - 0.5, self.height as f32 - 0.5);
-        let r2_max = self.r2_max;
-        let ax = &self.ray_x[base..base + n];
-        let ay = &self.ray_y[base..base + n];
-        let az = &self.ray_z[base..base + n];
-        let ou = &mut self.row_u[..n];
-        let ov = &mut self.row_v[..n];
-        let oz = &mut self.row_z[..n];
-        for j in 0..n {
-            let zi = z[j];
-            let zt = zi * az[j] + t2;
-            let xt = zi * ax[j] + t0;
-            let yt = zi * ay[j] + t1;
-            let inv = 1.0 / zt;
-            let (mut xn, mut yn) = (xt * inv, yt * inv);
-            let rr = xn * xn + yn * yn;
-            if DISTORT {
-                let radial = 1.0 + rr * (k1 + rr * (k2 + rr * k3));
-                let xd = xn * radial + 2.0 * p1 * xn * yn + p2 * (rr + 2.0 * xn * xn);
-                let yd = yn * radial + p1 * (rr + 2.0 * yn * yn) + 2.0 * p2 * xn * yn;
-                xn = xd;
-                yn = yd;
-            }
-            let u = fx * xn + cx;
-            let v = fy * yn + cy;
-            // NaN (no bearing) fails every comparison.
-            let ok = (zi > 0.0)
-                & (zt > 1e-4)
-                & (rr <= r2_max)
-                & (u >= -0.5)
-                & (v >= -0.5)
-                & (u < umax)
-                & (v < vmax);
-            ou[j] = u;
-            ov[j] = v;
-            oz[j] = if ok { zt } else { 0.0 };
-        }
-    }
-
-    /// Project every lifted depth pixel, collect the seen ones in `seen` and, with
-    /// `occlusion`, splat their depths into the z-buffer.
-    fn project_all(&mut self, z: &[f32], depth_width: usize, occlusion: bool) {
-        self.seen.clear();
-        if self.identity {
-            return;
-        }
-        if occlusion {
-            self.zbuf.clear();
-            self.zbuf.resize(self.grid_w * self.grid_h, f32::INFINITY);
-        }
-        self.row_u.resize(depth_width, 0.0);
-        self.row_v.resize(depth_width, 0.0);
-        self.row_z.resize(depth_width, 0.0);
-        let (gw, gh) = (self.grid_w, self.grid_h);
-        let cell_inv = self.cell_inv;
-        for (row, zrow) in z.chunks_exact(depth_width).enumerate() {
-            let base = row * depth_width;
-            if self.has_distortion {
-                self.project_row::<true>(base, zrow);
-            } else {
-                self.project_row::<false>(base, zrow);
-            }
-            let rows = self.row_u.iter().zip(&self.row_v).zip(&self.row_z);
-            for (j, ((&u, &v), &zt)) in rows.enumerate() {
-                if zt > 0.0 {
-                    let gx = ((u + 0.5) * cell_inv) as usize;
-                    let gy = ((v + 0.5) * cell_inv) as usize;
-                    let cell = gy.min(gh - 1) * gw + gx.min(gw - 1);
-                    if occlusion {
-                        let c = &mut self.zbuf[cell];
-                        if zt < *c {
-                            *c = zt;
-                        }
-                    }
-                    self.seen.push(Seen {
-                        i: (base + j) as u32,
-                        cell: cell as u32,
-                        u,
-                        v,
-                        z: zt,
-                    });
-                }
-            }
-        }
-    }
-
-    /// Sample `image` (`C` channels interleaved) at every seen, unoccluded point into `out`
-    /// and `valid`; every other pixel gets 0.
-    // Per-channel loops with a constant count avoid a memmove call per pixel.
-    #[allow(clippy::manual_memcpy)]
-    fn sample<const C: usize>(
-        &self,
-        image: &[u8],
-        sampling: Sampling,
-        occlusion: Option<(f32, f32)>,
-        out: &mut [u8],
-        valid: &mut [u8],
-    ) {
-        out.fill(0);
-        valid.fill(0);
-        let (w, h) = (self.width, self.height);
-        let (occlusion, tol_abs, tol_rel) = match occlusion {
-            Some((a, r)) => (true, a, r),
-            None => (false, 0.0, 0.0),
-        };
-        for s in &self.seen {
-            let Seen { i, cell, u, v, z } = *s;
-            if occlusion && z > self.zbuf[cell as usize] + tol_abs + tol_rel * z {
-                continue;
-            }
-            let i = i as usize;
-            valid[i] = 255;
-            let o = &mut out[i * C..i * C + C];
-            match sampling {
-                Sampling::Nearest => {
-                    let x = ((u + 0.5) as usize).min(w - 1);
-                    let y = ((v + 0.5) as usize).min(h - 1);
-                    let s = (y * w + x) * C;
-                    let p = &image[s..s + C];
-                    for c in 0..C {
-                        o[c] = p[c];
-                    }
-                }
-                Sampling::Bilinear => {
-                    let uf = u.max(0.0);
-                    let vf = v.max(0.0);
-                    let x0 = (uf as usize).min(w - 1);
-                    let y0 = (vf as usize).min(h - 1);
-                    let x1 = (x0 + 1).min(w - 1);
-                    let y1 = (y0 + 1).min(h - 1);
-                    let ax = (uf - x0 as f32).min(1.0);
-                    let ay = (vf - y0 as f32).min(1.0);
-                    let w00 = (1.0 - ax) * (1.0 - ay);
-                    let w10 = ax * (1.0 - ay);
-                    let w01 = (1.0 - ax) * ay;
-                    let w11 = ax * ay;
-                    let (s00, s10) = ((y0 * w + x0) * C, (y0 * w + x1) * C);
-                    let (s01, s11) = ((y1 * w + x0) * C, (y1 * w + x1) * C);
-                    let (p00, p10) = (&image[s00..s00 + C], &image[s10..s10 + C]);
-                    let (p01, p11) = (&image[s01..s01 + C], &image[s11..s11 + C]);
-                    for c in 0..C {
-                        let val = w00 * p00[c] as f32
-                            + w10 * p10[c] as f32
-                            + w01 * p01[c] as f32
-                            + w11 * p11[c] as f32;
-                        o[c] = (val + 0.5) as u8;
-                    }
-                }
-            }
-        }
-    }
 }
 
 /// Per-rig registration tables and scratch buffers: build once, register every frame.
@@ -648,6 +370,8 @@ impl Registrar {
         } else {
             self.rgb.project_all(&out.depth.data, w, o.occlusion);
             self.rgb.sample::<3>(
+                &out.depth.data,
+                w,
                 &raw.rgb.data,
                 o.rgb_sampling,
                 occlusion,
@@ -672,6 +396,8 @@ impl Registrar {
             (Some(t), Some(img)) => {
                 t.project_all(&out.depth.data, w, o.occlusion);
                 t.sample::<1>(
+                    &out.depth.data,
+                    w,
                     &img.data,
                     o.thermal_sampling,
                     occlusion,
@@ -702,7 +428,8 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use rdh_core::image::DepthMmImage;
-    use rdh_core::Distortion;
+    use rdh_core::{Distortion, Pose};
+    use target::monotonic_radius;
 
     fn same_camera_rig() -> Rig {
         let cam = PinholeCamera::new(64, 48, [58.5, 58.5, 32.0, 24.0], Distortion::NONE);

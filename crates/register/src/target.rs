@@ -1,0 +1,291 @@
+//! One target camera (colour or thermal): its per-rig tables, the per-frame projection of the
+//! lifted depth pixels, the z-buffer and the sampling into the depth frame.
+//!
+//! A frame costs two passes over the depth rows. The first projects each row into
+//! structure-of-arrays row scratch (branch-free, so the compiler vectorises it), splats the
+//! seen points into the z-buffer and remembers the span of columns the target sees in that
+//! row. The second re-projects only that span — recomputing is cheaper than writing and
+//! re-reading a frame-sized table of projections — tests occlusion and samples. On the paper
+//! rig the thermal camera sees about a tenth of the depth frame, so its second pass is short.
+
+use crate::sample::{bilinear_row, nearest_row, trunc_clamped, Taps};
+use crate::Sampling;
+use rdh_core::{PinholeCamera, Pose};
+
+/// One depth row's projections into a target, one array per quantity.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Row {
+    /// Target pixel coordinates.
+    pub(crate) u: Vec<f32>,
+    pub(crate) v: Vec<f32>,
+    /// Target depth, or 0 where the target does not see the point.
+    pub(crate) z: Vec<f32>,
+    /// Z-buffer cell of the target pixel (clamped into the grid, so always an index).
+    pub(crate) cell: Vec<u32>,
+}
+
+impl Row {
+    fn resize(&mut self, n: usize) {
+        self.u.resize(n, 0.0);
+        self.v.resize(n, 0.0);
+        self.z.resize(n, 0.0);
+        self.cell.resize(n, 0);
+    }
+}
+
+/// One target camera with its per-rig tables and per-frame scratch.
+#[derive(Debug, Clone)]
+pub(crate) struct Target {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    t: [f32; 3],
+    k: [f32; 4],
+    dist: [f32; 5],
+    has_distortion: bool,
+    /// Largest accepted squared radius of undistorted normalised coordinates.
+    r2_max: f32,
+    /// Pixel-for-pixel the depth camera.
+    pub(crate) identity: bool,
+    /// Z-buffer cells per target pixel, and the grid.
+    cell_inv: f32,
+    grid_w: usize,
+    grid_h: usize,
+    /// Per depth pixel, the depth camera's ray `(x, y, 1)` rotated into the target camera
+    /// (`R (x, y, 1)`, one array per coordinate), so `P_x = z_d · ray + t`; NaN where the
+    /// depth pixel has no bearing. Empty for an identity target.
+    ray_x: Vec<f32>,
+    ray_y: Vec<f32>,
+    ray_z: Vec<f32>,
+    /// Per-frame scratch.
+    row: Row,
+    taps: Taps,
+    zbuf: Vec<f32>,
+    /// Per depth row, the half-open column span the target sees this frame (empty: `lo == hi`).
+    spans: Vec<(u32, u32)>,
+}
+
+/// The radius (undistorted, normalised) up to which the radial model is monotonic, i.e.
+/// `d/dr (r · radial(r)) > 0`; infinity when it always is (scanned up to r = 10).
+pub(crate) fn monotonic_radius(cam: &PinholeCamera) -> f64 {
+    let d = cam.distortion;
+    let mut r: f64 = 0.0;
+    while r < 10.0 {
+        let r2 = r * r;
+        let deriv = 1.0 + 3.0 * d.k1 * r2 + 5.0 * d.k2 * r2 * r2 + 7.0 * d.k3 * r2 * r2 * r2;
+        if deriv <= 0.0 {
+            return r;
+        }
+        r += 0.001;
+    }
+    f64::INFINITY
+}
+
+impl Target {
+    pub(crate) fn new(
+        depth: &PinholeCamera,
+        bearings: &[[f32; 2]],
+        cam: &PinholeCamera,
+        target_from_depth: &Pose,
+        cell_factor: f32,
+    ) -> Target {
+        let rot = target_from_depth.rotation.to_rotation_matrix().into_inner();
+        let tr = target_from_depth.translation.vector;
+        let identity =
+            cam == depth && target_from_depth.rotation.angle() < 1e-9 && tr.norm() < 1e-9;
+        let d = cam.distortion.to_array();
+        // Accept radii up to where the model stops being monotonic (or 3x the image's
+        // half-diagonal in normalised units when that is smaller: farther points never land
+        // inside the image with a sane lens).
+        let half_diag =
+            ((cam.width as f64 / cam.fx).powi(2) + (cam.height as f64 / cam.fy).powi(2)).sqrt();
+        let r_max = monotonic_radius(cam).min(3.0 * half_diag);
+        let ratio = (cam.fx / depth.fx).max(1.0) as f32;
+        let cell = (ratio * cell_factor).max(1.0);
+        let grid_w = ((cam.width as f32 / cell).ceil() as usize).max(1) + 1;
+        let grid_h = ((cam.height as f32 / cell).ceil() as usize).max(1) + 1;
+        let n = if identity { 0 } else { bearings.len() };
+        let (mut ray_x, mut ray_y, mut ray_z) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        if !identity {
+            for b in bearings {
+                let (x, y) = (b[0] as f64, b[1] as f64);
+                let ray = |r: usize| (rot[(r, 0)] * x + rot[(r, 1)] * y + rot[(r, 2)]) as f32;
+                // NaN bearings stay NaN, so their target depth fails every test.
+                ray_x.push(ray(0));
+                ray_y.push(ray(1));
+                ray_z.push(ray(2));
+            }
+        }
+        Target {
+            width: cam.width,
+            height: cam.height,
+            t: [tr.x as f32, tr.y as f32, tr.z as f32],
+            k: [cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32],
+            dist: d.map(|v| v as f32),
+            has_distortion: !cam.distortion.is_zero(),
+            r2_max: (r_max * r_max).min(f32::MAX as f64) as f32,
+            identity,
+            cell_inv: 1.0 / cell,
+            grid_w,
+            grid_h,
+            ray_x,
+            ray_y,
+            ray_z,
+            row: Row::default(),
+            taps: Taps::default(),
+            zbuf: Vec::new(),
+            spans: Vec::new(),
+        }
+    }
+
+    /// Project depths `z` of the depth pixels starting at `base` into `row[..z.len()]`.
+    fn project(&mut self, base: usize, z: &[f32]) {
+        if self.has_distortion {
+            self.project_span::<true>(base, z);
+        } else {
+            self.project_span::<false>(base, z);
+        }
+    }
+
+    /// Branch-free projection (so it vectorises): target (u, v), target depth or 0 where not
+    /// seen, and z-buffer cell.
+    #[inline(always)]
+    fn project_span<const DISTORT: bool>(&mut self, base: usize, z: &[f32]) {
+        let n = z.len();
+        let [t0, t1, t2] = self.t;
+        let [fx, fy, cx, cy] = self.k;
+        let [k1, k2, p1, p2, k3] = self.dist;
+        let (umax, vmax) = (self.width as f32 - 0.5, self.height as f32 - 0.5);
+        let r2_max = self.r2_max;
+        let cell_inv = self.cell_inv;
+        let (gx_max, gy_max) = (self.grid_w as i32 - 1, self.grid_h as i32 - 1);
+        let gw = self.grid_w as i32;
+        let ax = &self.ray_x[base..base + n];
+        let ay = &self.ray_y[base..base + n];
+        let az = &self.ray_z[base..base + n];
+        let ou = &mut self.row.u[..n];
+        let ov = &mut self.row.v[..n];
+        let oz = &mut self.row.z[..n];
+        let oc = &mut self.row.cell[..n];
+        for j in 0..n {
+            let zi = z[j];
+            let zt = zi * az[j] + t2;
+            let xt = zi * ax[j] + t0;
+            let yt = zi * ay[j] + t1;
+            let inv = 1.0 / zt;
+            let (mut xn, mut yn) = (xt * inv, yt * inv);
+            let rr = xn * xn + yn * yn;
+            if DISTORT {
+                let radial = 1.0 + rr * (k1 + rr * (k2 + rr * k3));
+                let xd = xn * radial + 2.0 * p1 * xn * yn + p2 * (rr + 2.0 * xn * xn);
+                let yd = yn * radial + p1 * (rr + 2.0 * yn * yn) + 2.0 * p2 * xn * yn;
+                xn = xd;
+                yn = yd;
+            }
+            let u = fx * xn + cx;
+            let v = fy * yn + cy;
+            // NaN (no bearing) fails every comparison.
+            let ok = (zi > 0.0)
+                & (zt > 1e-4)
+                & (rr <= r2_max)
+                & (u >= -0.5)
+                & (v >= -0.5)
+                & (u < umax)
+                & (v < vmax);
+            // Garbage for unseen points, but always inside the grid.
+            let gx = trunc_clamped((u + 0.5) * cell_inv, gx_max as f32);
+            let gy = trunc_clamped((v + 0.5) * cell_inv, gy_max as f32);
+            ou[j] = u;
+            ov[j] = v;
+            oz[j] = if ok { zt } else { 0.0 };
+            oc[j] = (gy * gw + gx) as u32;
+        }
+    }
+
+    /// First pass: project every lifted depth pixel, splat the seen ones into the z-buffer
+    /// (with `occlusion`) and record each row's seen span.
+    pub(crate) fn project_all(&mut self, z: &[f32], depth_width: usize, occlusion: bool) {
+        self.spans.clear();
+        if self.identity || depth_width == 0 {
+            return;
+        }
+        if occlusion {
+            self.zbuf.clear();
+            self.zbuf.resize(self.grid_w * self.grid_h, f32::INFINITY);
+        }
+        self.row.resize(depth_width);
+        for (r, zrow) in z.chunks_exact(depth_width).enumerate() {
+            self.project(r * depth_width, zrow);
+            let (mut lo, mut hi) = (u32::MAX, 0u32);
+            for (j, (&zt, &c)) in self.row.z.iter().zip(&self.row.cell).enumerate() {
+                if zt > 0.0 {
+                    lo = lo.min(j as u32);
+                    hi = j as u32 + 1;
+                    if occlusion {
+                        if let Some(b) = self.zbuf.get_mut(c as usize) {
+                            if zt < *b {
+                                *b = zt;
+                            }
+                        }
+                    }
+                }
+            }
+            self.spans.push(if hi > 0 { (lo, hi) } else { (0, 0) });
+        }
+    }
+
+    /// Second pass: sample `image` (`C` channels interleaved) at every seen, unoccluded point
+    /// into `out` and `valid` (`tolerance`: the z-buffer's absolute and relative tolerance, or
+    /// `None` without occlusion); every other pixel gets 0.
+    pub(crate) fn sample<const C: usize>(
+        &mut self,
+        z: &[f32],
+        depth_width: usize,
+        image: &[u8],
+        sampling: Sampling,
+        tolerance: Option<(f32, f32)>,
+        out: &mut [u8],
+        valid: &mut [u8],
+    ) {
+        out.fill(0);
+        valid.fill(0);
+        let spans = std::mem::take(&mut self.spans);
+        for (r, &(lo, hi)) in spans.iter().enumerate() {
+            let (lo, hi) = (lo as usize, hi as usize);
+            if lo >= hi {
+                continue;
+            }
+            let base = r * depth_width;
+            self.project(base + lo, &z[base + lo..base + hi]);
+            let n = hi - lo;
+            // Occlusion: drop points behind their cell's nearest depth.
+            if let Some((tol_abs, tol_rel)) = tolerance {
+                for (zt, &c) in self.row.z[..n].iter_mut().zip(&self.row.cell[..n]) {
+                    if *zt > 0.0 {
+                        let near = self.zbuf.get(c as usize).copied().unwrap_or(f32::INFINITY);
+                        if *zt > near + tol_abs + tol_rel * *zt {
+                            *zt = 0.0;
+                        }
+                    }
+                }
+            }
+            let (w, h) = (self.width, self.height);
+            let out = &mut out[(base + lo) * C..(base + hi) * C];
+            let valid = &mut valid[base + lo..base + hi];
+            match sampling {
+                Sampling::Bilinear => {
+                    self.taps.bilinear(&self.row, n, w, h);
+                    bilinear_row::<C>(&self.taps, &self.row.z[..n], image, out, valid);
+                }
+                Sampling::Nearest => {
+                    self.taps.nearest(&self.row, n, w, h);
+                    nearest_row::<C>(&self.taps, &self.row.z[..n], image, out, valid);
+                }
+            }
+        }
+        self.spans = spans;
+    }
+}
