@@ -42,6 +42,7 @@ use nalgebra::Point2;
 use rdh_core::image::{DepthImage, GrayImage, RgbImage};
 use rdh_core::{PinholeCamera, RawFrame, RdhFrame, Rig};
 
+mod reach;
 mod sample;
 mod target;
 
@@ -210,6 +211,7 @@ impl Registrar {
             &rig.rgb,
             &rig.rgb_from_depth,
             options.zbuffer_cell,
+            options.max_depth,
         );
         let thermal = rig.thermal.as_ref().map(|t| {
             Target::new(
@@ -218,6 +220,7 @@ impl Registrar {
                 &t.camera,
                 &t.thermal_from_depth,
                 options.zbuffer_cell,
+                options.max_depth,
             )
         });
         Ok(Registrar {

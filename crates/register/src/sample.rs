@@ -1,17 +1,31 @@
 //! Sampling a target image at one depth row's projections, in fixed point.
 //!
-//! The float-to-pixel arithmetic (tap positions, bilinear weights) runs first over the whole
-//! row in structure-of-arrays form so it vectorises; the gather of the 2x2 neighbourhood is
-//! then plain integer work per pixel. Bilinear weights are quantised to 1/2048 per axis, so a
-//! sample differs from the exact float interpolation by at most 255/1024 before rounding,
-//! i.e. by at most one grey level after it.
+//! Three steps per row, each a tight loop over structure-of-arrays scratch: the tap positions
+//! and bilinear weights (float arithmetic, vectorised); the gather of each tap's pixel as one
+//! little-endian `u32` word (the only scattered memory access, nothing else in that loop);
+//! the blend of the gathered words per channel (integer arithmetic, vectorised). Bilinear
+//! weights are quantised to 1/2048 per axis, so a sample differs from the exact float
+//! interpolation by at most 255/1024 before rounding, i.e. by at most one grey level after it.
 
 use crate::target::Row;
+use crate::Sampling;
 
 /// Bits of the fixed-point bilinear weight per axis.
 const BITS: u32 = 11;
 /// A weight of one.
 const ONE: u32 = 1 << BITS;
+
+/// True when the CPU has AVX2 (detected once per registrar, not per frame).
+pub(crate) fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// `x` truncated towards zero and clamped to `[0, max]` (`max` a whole number below 2^31);
 /// NaN gives 0.
@@ -26,53 +40,145 @@ pub(crate) fn trunc_clamped(x: f32, max: f32) -> i32 {
     unsafe { c.to_int_unchecked::<i32>() }
 }
 
-/// How many pixels ahead [`bilinear_row`] prefetches its taps.
-const PREFETCH: usize = 24;
-
-/// Ask the CPU to bring `data[at]` into the cache (no effect when `at` is out of range).
-#[inline(always)]
-fn prefetch(data: &[u8], at: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if at < data.len() {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        // SAFETY: a prefetch never faults and does not change memory; the address is inside
-        // `data` anyway.
-        unsafe { _mm_prefetch::<_MM_HINT_T0>(data.as_ptr().wrapping_add(at).cast()) };
-    }
-}
-
-/// One row's sampling taps: the top-left (or nearest) target pixel, the offsets to its right
-/// and lower neighbours (0 at the image's last column / row, which clamps the 2x2
-/// neighbourhood at the border) and the fixed-point weights of those neighbours.
+/// One row's sampling taps and gathered pixels: the top-left (or nearest) target pixel, the
+/// offset to its lower neighbour (0 at the image's last row, which clamps the 2x2
+/// neighbourhood at the border), the fixed-point weights of the right and lower neighbours,
+/// the four taps' pixels as words (channel `c` in bits `8c..8c + 8`) and the blended result.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Taps {
     pixel: Vec<u32>,
-    right: Vec<u32>,
     down: Vec<u32>,
     wx: Vec<u32>,
     wy: Vec<u32>,
+    g00: Vec<u32>,
+    g10: Vec<u32>,
+    g01: Vec<u32>,
+    g11: Vec<u32>,
+    /// Target depth where the point is kept (seen, not occluded), else 0.
+    z: Vec<f32>,
+    blended: Vec<u32>,
+}
+
+/// The z-buffer of a frame and its tolerances: a point is occluded when its target depth
+/// exceeds its cell's nearest depth by more than `tol_abs + tol_rel · z`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Occlusion<'a> {
+    pub(crate) zbuf: &'a [f32],
+    pub(crate) tol_abs: f32,
+    pub(crate) tol_rel: f32,
 }
 
 impl Taps {
     fn resize(&mut self, n: usize) {
         for v in [
             &mut self.pixel,
-            &mut self.right,
             &mut self.down,
             &mut self.wx,
             &mut self.wy,
+            &mut self.g00,
+            &mut self.g10,
+            &mut self.g01,
+            &mut self.g11,
+            &mut self.blended,
         ] {
             v.resize(n, 0);
         }
+        self.z.resize(n, 0.0);
     }
 
-    /// Bilinear taps of `row[..n]` in a `w` x `h` image (`w, h >= 1`).
-    pub(crate) fn bilinear(&mut self, row: &Row, n: usize, w: usize, h: usize) {
+    /// Sample `image` (`w` x `h`, `C` channels interleaved, `w, h >= 1`) at `row[..n]` into
+    /// `out` (`C` per pixel) and `valid`: the sample and 255 where the point is seen
+    /// (`row.z > 0`) and not occluded, else 0. `avx2`: the caller detected AVX2, so the
+    /// vectorised steps may use it.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn sample<const C: usize>(
+        &mut self,
+        row: &Row,
+        n: usize,
+        (w, h): (usize, usize),
+        image: &[u8],
+        sampling: Sampling,
+        occlusion: Option<&Occlusion<'_>>,
+        avx2: bool,
+        out: &mut [u8],
+        valid: &mut [u8],
+    ) {
         self.resize(n);
+        let a = (image, sampling, occlusion);
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the caller detected AVX2.
+            unsafe { self.sample_avx2::<C>(row, n, (w, h), a, out, valid) };
+            return;
+        }
+        let _ = avx2;
+        self.sample_impl::<C>(row, n, (w, h), a, out, valid);
+    }
+
+    /// [`Taps::sample`] compiled for AVX2 (no FMA: bit for bit the baseline's results).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    fn sample_avx2<const C: usize>(
+        &mut self,
+        row: &Row,
+        n: usize,
+        size: (usize, usize),
+        args: (&[u8], Sampling, Option<&Occlusion<'_>>),
+        out: &mut [u8],
+        valid: &mut [u8],
+    ) {
+        self.sample_impl::<C>(row, n, size, args, out, valid);
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn sample_impl<const C: usize>(
+        &mut self,
+        row: &Row,
+        n: usize,
+        (w, h): (usize, usize),
+        (image, sampling, occlusion): (&[u8], Sampling, Option<&Occlusion<'_>>),
+        out: &mut [u8],
+        valid: &mut [u8],
+    ) {
+        self.keep(row, n, occlusion);
+        match sampling {
+            Sampling::Bilinear => {
+                self.bilinear_taps(row, n, w, h);
+                self.gather::<C>(image, n, true);
+                self.blend::<C>();
+            }
+            Sampling::Nearest => {
+                self.nearest_taps(row, n, w, h);
+                self.gather::<C>(image, n, false);
+                let mask = channel_mask::<C>();
+                let z = &self.z[..n];
+                for ((b, &g), &zj) in self.blended[..n].iter_mut().zip(&self.g00).zip(z) {
+                    *b = if zj > 0.0 { g & mask } else { 0 };
+                }
+            }
+        }
+        let z = &self.z[..n];
+        for ((o, ok), (&b, &zj)) in out
+            .chunks_exact_mut(C)
+            .zip(valid.iter_mut())
+            .zip(self.blended[..n].iter().zip(z))
+        {
+            // Element-wise: a constant-length loop, not a memcpy call per pixel.
+            for (d, s) in o.iter_mut().zip(b.to_le_bytes()) {
+                *d = s;
+            }
+            *ok = if zj > 0.0 { 255 } else { 0 };
+        }
+    }
+
+    /// Bilinear taps of `row[..n]`.
+    #[inline(always)]
+    fn bilinear_taps(&mut self, row: &Row, n: usize, w: usize, h: usize) {
         let (wm, hm, wi) = (w as i32 - 1, h as i32 - 1, w as i32);
         let (u, v) = (&row.u[..n], &row.v[..n]);
         let pixel = &mut self.pixel[..n];
-        let right = &mut self.right[..n];
         let down = &mut self.down[..n];
         let wx = &mut self.wx[..n];
         let wy = &mut self.wy[..n];
@@ -85,16 +191,18 @@ impl Taps {
             let ax = (uf - x0 as f32).min(1.0);
             let ay = (vf - y0 as f32).min(1.0);
             pixel[j] = (y0 * wi + x0) as u32;
-            right[j] = u32::from(x0 < wm);
             down[j] = if y0 < hm { wi as u32 } else { 0 };
-            wx[j] = trunc_clamped(ax * ONE as f32 + 0.5, ONE as f32) as u32;
+            // At the last column the right tap is the tap itself, which a right weight of 0
+            // gives exactly (and the gather may then read any byte for it).
+            let wxj = trunc_clamped(ax * ONE as f32 + 0.5, ONE as f32) as u32;
+            wx[j] = if x0 < wm { wxj } else { 0 };
             wy[j] = trunc_clamped(ay * ONE as f32 + 0.5, ONE as f32) as u32;
         }
     }
 
-    /// Nearest-pixel taps of `row[..n]` in a `w` x `h` image (`w, h >= 1`).
-    pub(crate) fn nearest(&mut self, row: &Row, n: usize, w: usize, h: usize) {
-        self.resize(n);
+    /// Nearest-pixel taps of `row[..n]`.
+    #[inline(always)]
+    fn nearest_taps(&mut self, row: &Row, n: usize, w: usize, h: usize) {
         let (wm, hm, wi) = (w as i32 - 1, h as i32 - 1, w as i32);
         let (u, v) = (&row.u[..n], &row.v[..n]);
         let pixel = &mut self.pixel[..n];
@@ -104,74 +212,107 @@ impl Taps {
             pixel[j] = (y * wi + x) as u32;
         }
     }
-}
 
-/// Bilinear samples of `image` (`C` channels interleaved) at `taps` where `z > 0` into `out`
-/// (`C` per pixel) and `valid` (255); other pixels are left untouched.
-pub(crate) fn bilinear_row<const C: usize>(
-    taps: &Taps,
-    z: &[f32],
-    image: &[u8],
-    out: &mut [u8],
-    valid: &mut [u8],
-) {
-    let n = z.len();
-    let outs = out.chunks_exact_mut(C).take(n);
-    for (j, (o, ok)) in outs.zip(valid.iter_mut()).enumerate() {
-        if let Some(&p) = taps.pixel.get(j + PREFETCH) {
-            let d = taps.down[j + PREFETCH] as usize;
-            prefetch(image, p as usize * C);
-            prefetch(image, (p as usize + d) * C);
-        }
-        if z[j] <= 0.0 {
-            continue;
-        }
-        *ok = 255;
-        let p00 = taps.pixel[j] as usize;
-        let p10 = p00 + taps.right[j] as usize;
-        let p01 = p00 + taps.down[j] as usize;
-        let p11 = p01 + taps.right[j] as usize;
-        let (wx, wy) = (taps.wx[j], taps.wy[j]);
-        let (ix, iy) = (ONE - wx, ONE - wy);
-        let (Some(a), Some(b), Some(c), Some(d)) = (
-            image.get(p00 * C..p00 * C + C),
-            image.get(p10 * C..p10 * C + C),
-            image.get(p01 * C..p01 * C + C),
-            image.get(p11 * C..p11 * C + C),
-        ) else {
-            // Taps are clamped into the image, whose size the caller checked.
-            *ok = 0;
-            continue;
-        };
-        for ch in 0..C {
-            let top = a[ch] as u32 * ix + b[ch] as u32 * wx;
-            let bottom = c[ch] as u32 * ix + d[ch] as u32 * wx;
-            o[ch] = ((top * iy + bottom * wy + (1 << (2 * BITS - 1))) >> (2 * BITS)) as u8;
-        }
-    }
-}
-
-/// Nearest-pixel samples of `image` at `taps` where `z > 0`, like [`bilinear_row`].
-pub(crate) fn nearest_row<const C: usize>(
-    taps: &Taps,
-    z: &[f32],
-    image: &[u8],
-    out: &mut [u8],
-    valid: &mut [u8],
-) {
-    let n = z.len();
-    let outs = out.chunks_exact_mut(C).take(n);
-    for (j, (o, ok)) in outs.zip(valid.iter_mut()).enumerate() {
-        if z[j] <= 0.0 {
-            continue;
-        }
-        let p = taps.pixel[j] as usize;
-        if let Some(src) = image.get(p * C..p * C + C) {
-            // Element-wise: a constant-length loop, not a memcpy call per pixel.
-            for (d, s) in o.iter_mut().zip(src) {
-                *d = *s;
+    /// The target depth of each point that is seen and not occluded, else 0.
+    #[inline(always)]
+    fn keep(&mut self, row: &Row, n: usize, occlusion: Option<&Occlusion<'_>>) {
+        let z = self.z[..n].iter_mut().zip(&row.z[..n]);
+        match occlusion.and_then(|o| Some((o, o.zbuf.len().checked_sub(1)?))) {
+            None => z.for_each(|(k, &zt)| *k = zt),
+            Some((o, last)) => {
+                for ((k, &zt), &c) in z.zip(&row.cell[..n]) {
+                    // Cells are in the grid already; the `min` lets the compiler drop the
+                    // bounds check and gather.
+                    let near = o.zbuf[(c as usize).min(last)];
+                    *k = if zt > near + o.tol_abs + o.tol_rel * zt {
+                        0.0
+                    } else {
+                        zt
+                    };
+                }
             }
-            *ok = 255;
         }
     }
+
+    /// The taps' pixels as words; all four bilinear taps with `bilinear`, else the first.
+    /// A tap and its right neighbour are adjacent in memory, so one load reads both.
+    #[inline(always)]
+    fn gather<const C: usize>(&mut self, image: &[u8], n: usize, bilinear: bool) {
+        if !bilinear {
+            for (g, &p) in self.g00[..n].iter_mut().zip(&self.pixel[..n]) {
+                *g = pair::<C>(image, p as usize) as u32;
+            }
+            return;
+        }
+        let taps = self.pixel[..n].iter().zip(&self.down[..n]);
+        let words = self.g00[..n]
+            .iter_mut()
+            .zip(&mut self.g10[..n])
+            .zip(self.g01[..n].iter_mut().zip(&mut self.g11[..n]));
+        let bits = 8 * C as u32;
+        for ((&p, &d), ((g00, g10), (g01, g11))) in taps.zip(words) {
+            let top = pair::<C>(image, p as usize);
+            let bottom = pair::<C>(image, (p + d) as usize);
+            *g00 = top as u32;
+            *g10 = (top >> bits) as u32;
+            *g01 = bottom as u32;
+            *g11 = (bottom >> bits) as u32;
+        }
+    }
+
+    /// Bilinear blend of the gathered words per channel; 0 where the point is not kept.
+    #[inline(always)]
+    fn blend<const C: usize>(&mut self) {
+        let z = &self.z[..];
+        let n = z.len();
+        let (g00, g10) = (&self.g00[..n], &self.g10[..n]);
+        let (g01, g11) = (&self.g01[..n], &self.g11[..n]);
+        let (wx, wy) = (&self.wx[..n], &self.wy[..n]);
+        let out = &mut self.blended[..n];
+        for j in 0..n {
+            let (wx, wy) = (wx[j], wy[j]);
+            let (ix, iy) = (ONE - wx, ONE - wy);
+            let mut word = 0u32;
+            for ch in 0..C {
+                let s = 8 * ch as u32;
+                let c = |g: u32| (g >> s) & 0xff;
+                let top = c(g00[j]) * ix + c(g10[j]) * wx;
+                let bottom = c(g01[j]) * ix + c(g11[j]) * wx;
+                let val = (top * iy + bottom * wy + (1 << (2 * BITS - 1))) >> (2 * BITS);
+                word |= val << s;
+            }
+            out[j] = if z[j] > 0.0 { word } else { 0 };
+        }
+    }
+}
+
+/// The bits of a word that hold `C` channels.
+fn channel_mask<const C: usize>() -> u32 {
+    if C >= 4 {
+        u32::MAX
+    } else {
+        (1u32 << (8 * C)) - 1
+    }
+}
+
+/// Pixels `p` and `p + 1` of `image` (`C` channels) as one little-endian word: channel `c`
+/// of pixel `p` in bits `8c..8c + 8`, of pixel `p + 1` in bits `8 (C + c)..`; bytes past the
+/// image read as 0 (only at its last pixel: taps are clamped into the image, whose size the
+/// caller checked). For `C = 3` the top two bytes are garbage.
+#[inline(always)]
+fn pair<const C: usize>(image: &[u8], p: usize) -> u64 {
+    let o = p * C;
+    if C == 1 {
+        if let Some(b) = image.get(o..o + 2) {
+            return u64::from(u16::from_le_bytes([b[0], b[1]]));
+        }
+    } else if let Some(b) = image.get(o..o + 8) {
+        return u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]);
+    }
+    let mut b = [0u8; 8];
+    let rest = image.get(o..).unwrap_or(&[]);
+    for (d, s) in b.iter_mut().zip(rest.iter().take(2 * C)) {
+        *d = *s;
+    }
+    u64::from_le_bytes(b)
 }

@@ -8,7 +8,8 @@
 //! re-reading a frame-sized table of projections — tests occlusion and samples. On the paper
 //! rig the thermal camera sees about a tenth of the depth frame, so its second pass is short.
 
-use crate::sample::{bilinear_row, nearest_row, trunc_clamped, Taps};
+use crate::reach::Reach;
+use crate::sample::{trunc_clamped, Occlusion, Taps};
 use crate::Sampling;
 use rdh_core::{PinholeCamera, Pose};
 
@@ -56,12 +57,23 @@ pub(crate) struct Target {
     ray_x: Vec<f32>,
     ray_y: Vec<f32>,
     ray_z: Vec<f32>,
+    /// Per depth pixel, the depths at which the target can see it (when that prefilter pays).
+    reach: Option<Reach>,
+    /// The CPU has AVX2 (the vectorised loops then use 8 lanes).
+    avx2: bool,
     /// Per-frame scratch.
     row: Row,
     taps: Taps,
     zbuf: Vec<f32>,
     /// Per depth row, the half-open column span the target sees this frame (empty: `lo == hi`).
     spans: Vec<(u32, u32)>,
+}
+
+/// [`Reach::span`] compiled for AVX2 (whose packed 32-bit min / max the reductions need).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn reach_span_avx2(reach: &Reach, r: usize, base: usize, z: &[f32]) -> (usize, usize) {
+    reach.span(r, base, z)
 }
 
 /// The radius (undistorted, normalised) up to which the radial model is monotonic, i.e.
@@ -87,6 +99,7 @@ impl Target {
         cam: &PinholeCamera,
         target_from_depth: &Pose,
         cell_factor: f32,
+        max_depth: f32,
     ) -> Target {
         let rot = target_from_depth.rotation.to_rotation_matrix().into_inner();
         let tr = target_from_depth.translation.vector;
@@ -119,14 +132,25 @@ impl Target {
                 ray_z.push(ray(2));
             }
         }
+        let t = [tr.x as f32, tr.y as f32, tr.z as f32];
+        let r2_max = (r_max * r_max).min(f32::MAX as f64) as f32;
+        // The prefilter costs a read of two floats per depth pixel; it pays when the target
+        // can see only part of the depth frame at any depth (the paper rig's thermal camera:
+        // about half at some depth up to 20 m, about a tenth at a room's depths).
+        let reach = if identity {
+            None
+        } else {
+            Reach::new([&ray_x, &ray_y, &ray_z], t, cam, r2_max as f64, depth.width)
+                .filter(|r| r.share(max_depth) < 0.9)
+        };
         Target {
             width: cam.width,
             height: cam.height,
-            t: [tr.x as f32, tr.y as f32, tr.z as f32],
+            t,
             k: [cam.fx as f32, cam.fy as f32, cam.cx as f32, cam.cy as f32],
             dist: d.map(|v| v as f32),
             has_distortion: !cam.distortion.is_zero(),
-            r2_max: (r_max * r_max).min(f32::MAX as f64) as f32,
+            r2_max,
             identity,
             cell_inv: 1.0 / cell,
             grid_w,
@@ -134,6 +158,8 @@ impl Target {
             ray_x,
             ray_y,
             ray_z,
+            reach,
+            avx2: crate::sample::has_avx2(),
             row: Row::default(),
             taps: Taps::default(),
             zbuf: Vec::new(),
@@ -142,18 +168,52 @@ impl Target {
     }
 
     /// Project depths `z` of the depth pixels starting at `base` into `row[..z.len()]`.
-    fn project(&mut self, base: usize, z: &[f32]) {
-        if self.has_distortion {
-            self.project_span::<true>(base, z);
-        } else {
-            self.project_span::<false>(base, z);
+    /// Returns the span of `row` that the target sees: `(lo, hi)`, empty when `lo >= hi`.
+    fn project(&mut self, base: usize, z: &[f32]) -> (usize, usize) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU reported AVX2.
+            return unsafe {
+                if self.has_distortion {
+                    self.project_span_avx2::<true>(base, z)
+                } else {
+                    self.project_span_avx2::<false>(base, z)
+                }
+            };
         }
+        if self.has_distortion {
+            self.project_span::<true>(base, z)
+        } else {
+            self.project_span::<false>(base, z)
+        }
+    }
+
+    /// The columns of depth row `r` (depths `z`, from depth pixel `base`) that can land in
+    /// the target: all without a prefilter.
+    fn reach_span(&self, r: usize, base: usize, z: &[f32]) -> (usize, usize) {
+        let Some(reach) = &self.reach else {
+            return (0, z.len());
+        };
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU reported AVX2.
+            return unsafe { reach_span_avx2(reach, r, base, z) };
+        }
+        reach.span(r, base, z)
+    }
+
+    /// [`Target::project_span`] compiled for AVX2: twice the lanes of the SSE2 baseline.
+    /// No FMA, so the results are bit for bit those of the baseline.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn project_span_avx2<const DISTORT: bool>(&mut self, base: usize, z: &[f32]) -> (usize, usize) {
+        self.project_span::<DISTORT>(base, z)
     }
 
     /// Branch-free projection (so it vectorises): target (u, v), target depth or 0 where not
     /// seen, and z-buffer cell.
     #[inline(always)]
-    fn project_span<const DISTORT: bool>(&mut self, base: usize, z: &[f32]) {
+    fn project_span<const DISTORT: bool>(&mut self, base: usize, z: &[f32]) -> (usize, usize) {
         let n = z.len();
         let [t0, t1, t2] = self.t;
         let [fx, fy, cx, cy] = self.k;
@@ -170,6 +230,8 @@ impl Target {
         let ov = &mut self.row.v[..n];
         let oz = &mut self.row.z[..n];
         let oc = &mut self.row.cell[..n];
+        // The seen span, as min / max reductions (which vectorise, unlike a search).
+        let (mut lo, mut hi) = (u32::MAX, 0u32);
         for j in 0..n {
             let zi = z[j];
             let zt = zi * az[j] + t2;
@@ -202,7 +264,10 @@ impl Target {
             ov[j] = v;
             oz[j] = if ok { zt } else { 0.0 };
             oc[j] = (gy * gw + gx) as u32;
+            lo = lo.min(if ok { j as u32 } else { u32::MAX });
+            hi = hi.max(if ok { j as u32 + 1 } else { 0 });
         }
+        (lo as usize, hi as usize)
     }
 
     /// First pass: project every lifted depth pixel, splat the seen ones into the z-buffer
@@ -218,13 +283,24 @@ impl Target {
         }
         self.row.resize(depth_width);
         for (r, zrow) in z.chunks_exact(depth_width).enumerate() {
-            self.project(r * depth_width, zrow);
-            let (mut lo, mut hi) = (u32::MAX, 0u32);
-            for (j, (&zt, &c)) in self.row.z.iter().zip(&self.row.cell).enumerate() {
-                if zt > 0.0 {
-                    lo = lo.min(j as u32);
-                    hi = j as u32 + 1;
-                    if occlusion {
+            let base = r * depth_width;
+            // Only the columns that can land in the target at their depth.
+            let (a, b) = self.reach_span(r, base, zrow);
+            let (lo, hi) = if a < b {
+                self.project(base + a, &zrow[a..b])
+            } else {
+                (0, 0)
+            };
+            if lo >= hi {
+                self.spans.push((0, 0));
+                continue;
+            }
+            if occlusion {
+                let (z, cell) = (&self.row.z[lo..hi], &self.row.cell[lo..hi]);
+                for (&zt, &c) in z.iter().zip(cell) {
+                    // Cells are clamped into the grid; the branch stores rarely, so a cell
+                    // hit by consecutive pixels does not chain loads on stores.
+                    if zt > 0.0 {
                         if let Some(b) = self.zbuf.get_mut(c as usize) {
                             if zt < *b {
                                 *b = zt;
@@ -233,7 +309,8 @@ impl Target {
                     }
                 }
             }
-            self.spans.push(if hi > 0 { (lo, hi) } else { (0, 0) });
+            let (lo, hi) = (a + lo, a + hi);
+            self.spans.push((lo as u32, hi as u32));
         }
     }
 
@@ -261,30 +338,25 @@ impl Target {
             let base = r * depth_width;
             self.project(base + lo, &z[base + lo..base + hi]);
             let n = hi - lo;
-            // Occlusion: drop points behind their cell's nearest depth.
-            if let Some((tol_abs, tol_rel)) = tolerance {
-                for (zt, &c) in self.row.z[..n].iter_mut().zip(&self.row.cell[..n]) {
-                    if *zt > 0.0 {
-                        let near = self.zbuf.get(c as usize).copied().unwrap_or(f32::INFINITY);
-                        if *zt > near + tol_abs + tol_rel * *zt {
-                            *zt = 0.0;
-                        }
-                    }
-                }
-            }
-            let (w, h) = (self.width, self.height);
+            let size = (self.width, self.height);
             let out = &mut out[(base + lo) * C..(base + hi) * C];
             let valid = &mut valid[base + lo..base + hi];
-            match sampling {
-                Sampling::Bilinear => {
-                    self.taps.bilinear(&self.row, n, w, h);
-                    bilinear_row::<C>(&self.taps, &self.row.z[..n], image, out, valid);
-                }
-                Sampling::Nearest => {
-                    self.taps.nearest(&self.row, n, w, h);
-                    nearest_row::<C>(&self.taps, &self.row.z[..n], image, out, valid);
-                }
-            }
+            let occlusion = tolerance.map(|(tol_abs, tol_rel)| Occlusion {
+                zbuf: &self.zbuf,
+                tol_abs,
+                tol_rel,
+            });
+            self.taps.sample::<C>(
+                &self.row,
+                n,
+                size,
+                image,
+                sampling,
+                occlusion.as_ref(),
+                self.avx2,
+                out,
+                valid,
+            );
         }
         self.spans = spans;
     }
