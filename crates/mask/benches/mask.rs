@@ -44,7 +44,13 @@ fn frame(w: usize, h: usize, cover: f64) -> RdhFrame {
     f
 }
 
+/// One OpenCV thread, so the numbers are one core's (criterion itself is single-threaded).
+fn one_thread() {
+    opencv::core::set_num_threads(1).expect("OpenCV thread count");
+}
+
 fn bench(c: &mut Criterion) {
+    one_thread();
     let rig = Rig::paper();
     for (name, cover, settings) in [
         ("mask_512x424_wide_coverage", 0.95, MaskSettings::default()),
@@ -74,6 +80,7 @@ fn thread_cpu_ns() -> Option<u64> {
 
 /// CPU time per frame (not wall time): printed after the criterion runs.
 fn cpu_time(_c: &mut Criterion) {
+    one_thread();
     let rig = Rig::paper();
     let f = frame(512, 424, 0.95);
     let mut masker = Masker::new(&rig, &MaskSettings::default()).unwrap();

@@ -40,7 +40,12 @@
 //! for the growing cylinder and the height check); people are warmer than the background,
 //! and only warm objects in the band can be confused with them.
 
-use opencv::core::{Mat, Point, Size, BORDER_CONSTANT, CV_32S};
+mod band;
+mod grow;
+
+use band::{BandScratch, Rect};
+use grow::GrowInput;
+use opencv::core::{Mat, Point, Size, BORDER_CONSTANT};
 use opencv::imgproc;
 use opencv::prelude::*;
 use rdh_core::image::{GrayImage, RgbImage};
@@ -297,17 +302,17 @@ pub struct Masker {
 /// Per-frame buffers of [`Masker`], kept between frames so a frame allocates nothing large.
 #[derive(Debug, Clone, Default)]
 struct Scratch {
-    covered: Vec<bool>,
-    grey: Vec<u8>,
-    band: Vec<u8>,
+    band: BandScratch,
+    /// The opened band over the thermal ROI.
     opened: Vec<u8>,
+    /// Component id per depth pixel (full frame: growing leaves the thermal ROI).
     region: Vec<i32>,
+    /// Component seeds over the thermal ROI.
     seeds: Vec<u8>,
+    /// Every pixel of every region, seeds first (the growing queue), as packed `(x, y)`.
     queue: Vec<u32>,
+    /// Person pixels over the person ROI, before the safety margin.
     person: Vec<u8>,
-    filtered_mat: Mat,
-    eroded_mat: Mat,
-    opened_mat: Mat,
     labels: Mat,
     stats: Mat,
     centroids: Mat,
@@ -381,6 +386,14 @@ impl Masker {
     pub fn new(rig: &Rig, settings: &MaskSettings) -> Result<Masker, MaskError> {
         settings.validate()?;
         let d = &rig.depth;
+        // The growing queue packs pixel coordinates into 16 bits each.
+        if d.width > 0xffff || d.height > 0xffff {
+            return Err(MaskError::Size {
+                image: "depth camera",
+                expected: "at most 65535x65535".into(),
+                found: format!("{}x{}", d.width, d.height),
+            });
+        }
         let mut bearings = Vec::with_capacity(d.width * d.height);
         for v in 0..d.height {
             for u in 0..d.width {
@@ -478,290 +491,46 @@ impl Masker {
         let s = self.settings;
         let (w, h) = (self.width, self.height);
         let n = w * h;
-        let sc = &mut self.scratch;
-        let depth = &frame.depth.data[..n];
-        let bearings = &self.bearings[..n];
-        sc.covered.clear();
-        sc.covered
-            .extend(frame.thermal_valid.data.iter().map(|v| *v > 0));
-        let covered = &sc.covered[..n];
-        let covered_count = covered.iter().filter(|c| **c).count();
+        let valid = &frame.thermal_valid.data[..n];
+        let (covered_count, covered_box) = Rect::of_nonzero(valid, w);
         let mut out = GrayImage::new(w, h, 1);
-        let mut components = Vec::new();
-        sc.person.clear();
-        sc.person.resize(n, 0);
-        let mut any_person = false;
-        if covered_count > 0 {
-            // 2. Bilateral filter with uncovered pixels at the cold end.
-            let cold = self.cold;
-            sc.grey.clear();
-            sc.grey.extend(
-                frame
-                    .thermal
-                    .data
-                    .iter()
-                    .zip(covered)
-                    .map(|(g, c)| if *c { *g } else { cold }),
-            );
-            let filtered: &[u8] = if s.bilateral_diameter > 0 {
-                imgproc::bilateral_filter(
-                    &mat_ref(&sc.grey, w, h)?,
-                    &mut sc.filtered_mat,
-                    s.bilateral_diameter,
-                    s.bilateral_sigma_color,
-                    s.bilateral_sigma_space,
-                    opencv::core::BORDER_REPLICATE,
-                )?;
-                bytes(&sc.filtered_mat)?
-            } else {
-                &sc.grey
-            };
-            // 3. Threshold.
-            let in_band = &self.in_band;
-            sc.band.clear();
-            sc.band.extend(filtered.iter().zip(covered).map(|(g, c)| {
-                if *c && in_band[*g as usize] {
-                    255
-                } else {
-                    0
-                }
-            }));
-            // 4. Opening, restricted to covered pixels.
-            morph(&mat_ref(&sc.band, w, h)?, &mut sc.eroded_mat, s.erode, true)?;
-            morph(&sc.eroded_mat, &mut sc.opened_mat, s.dilate, false)?;
-            sc.opened.clear();
-            sc.opened
-                .extend(
-                    bytes(&sc.opened_mat)?
-                        .iter()
-                        .zip(covered)
-                        .map(|(o, c)| if *c { *o } else { 0 }),
-                );
-            // 5. Components.
-            let count = imgproc::connected_components_with_stats(
-                &mat_ref(&sc.opened, w, h)?,
-                &mut sc.labels,
-                &mut sc.stats,
-                &mut sc.centroids,
-                8,
-                CV_32S,
-            )?;
-            if !sc.labels.is_continuous() {
-                return Err(MaskError::Settings(
-                    "internal: non-continuous labels".into(),
-                ));
-            }
-            let labels: &[i32] = sc.labels.data_typed::<i32>()?;
-            // Map OpenCV labels to kept component ids (>= 1), or 0.
-            let mut id_of = vec![0i32; count.max(1) as usize];
-            let mut areas = Vec::new();
-            for l in 1..count {
-                let area = *sc.stats.at_2d::<i32>(l, imgproc::CC_STAT_AREA)? as usize;
-                if area >= s.min_area {
-                    areas.push(area);
-                    id_of[l as usize] = areas.len() as i32;
-                }
-            }
-            let k = areas.len();
-            sc.region.clear();
-            sc.region.extend(
-                labels
-                    .iter()
-                    .map(|l| id_of.get(*l as usize).copied().unwrap_or(0)),
-            );
-            let region = &mut sc.region[..n];
-            // Component 3D statistics from their thermal pixels.
-            let mut depths: Vec<Vec<f32>> = vec![Vec::new(); k + 1];
-            if k > 0 {
-                for (r, &z) in region.iter().zip(depth) {
-                    if *r > 0 && z > 0.0 {
-                        depths[*r as usize].push(z);
-                    }
-                }
-            }
-            let median: Vec<f32> = depths
-                .iter_mut()
-                .map(|d| {
-                    if d.is_empty() {
-                        0.0
-                    } else {
-                        let m = d.len() / 2;
-                        *d.select_nth_unstable_by(m, |a, b| a.total_cmp(b)).1
-                    }
-                })
-                .collect();
-            // Centroid (x, z) and y range of pixels near the median depth.
-            let mut sx = vec![0f64; k + 1];
-            let mut sz = vec![0f64; k + 1];
-            let mut cnt = vec![0usize; k + 1];
-            let mut ymin = vec![f32::INFINITY; k + 1];
-            let mut ymax = vec![f32::NEG_INFINITY; k + 1];
-            if k > 0 {
-                for ((r, &z), b) in region.iter().zip(depth).zip(bearings) {
-                    let r = *r as usize;
-                    if r > 0 && z > 0.0 && !b[0].is_nan() && (z - median[r]).abs() < 0.4 {
-                        sx[r] += (b[0] * z) as f64;
-                        sz[r] += z as f64;
-                        cnt[r] += 1;
-                        let y = b[1] * z;
-                        ymin[r] = ymin[r].min(y);
-                        ymax[r] = ymax[r].max(y);
-                    }
-                }
-            }
-            let cx: Vec<f32> = (0..=k)
-                .map(|r| (sx[r] / cnt[r].max(1) as f64) as f32)
-                .collect();
-            let cz: Vec<f32> = (0..=k)
-                .map(|r| (sz[r] / cnt[r].max(1) as f64) as f32)
-                .collect();
-            // 6. Depth growing.
-            if let (Some(g), true) = (s.grow, k > 0) {
-                sc.seeds.clear();
-                sc.seeds
-                    .extend(region.iter().map(|r| if *r > 0 { 255 } else { 0 }));
-                morph(&mat_ref(&sc.seeds, w, h)?, &mut sc.near_mat, 5, false)?;
-                let near = &bytes(&sc.near_mat)?[..n];
-                let queue = &mut sc.queue;
-                queue.clear();
-                queue.extend(
-                    region
-                        .iter()
-                        .enumerate()
-                        .filter(|(_, r)| **r > 0)
-                        .map(|(i, _)| i as u32),
-                );
-                let (mut gymin, mut gymax) = (ymin.clone(), ymax.clone());
-                let r2 = g.radius * g.radius;
-                let mut head = 0;
-                while head < queue.len() {
-                    let i = queue[head] as usize;
-                    head += 1;
-                    let r = region[i] as usize;
-                    let zp = depth[i];
-                    if zp <= 0.0 || cnt[r] == 0 {
-                        continue;
-                    }
-                    let (x, y) = (i % w, i / w);
-                    let step = g.depth_step + g.depth_step_rel * zp;
-                    let (ccx, ccz) = (cx[r], cz[r]);
-                    let mut visit = |j: usize| {
-                        if region[j] != 0 || (covered[j] && near[j] == 0) {
-                            return;
-                        }
-                        let z = depth[j];
-                        let b = bearings[j];
-                        if z <= 0.0 || b[0].is_nan() || (z - zp).abs() > step {
-                            return;
-                        }
-                        let (px, py) = (b[0] * z, b[1] * z);
-                        let (dx, dz) = (px - ccx, z - ccz);
-                        if dx * dx + dz * dz > r2 {
-                            return;
-                        }
-                        let lo = gymin[r].min(py);
-                        let hi = gymax[r].max(py);
-                        if hi - lo > g.max_height {
-                            return;
-                        }
-                        gymin[r] = lo;
-                        gymax[r] = hi;
-                        region[j] = r as i32;
-                        queue.push(j as u32);
-                    };
-                    if x > 0 {
-                        visit(i - 1);
-                    }
-                    if x + 1 < w {
-                        visit(i + 1);
-                    }
-                    if y > 0 {
-                        visit(i - w);
-                    }
-                    if y + 1 < h {
-                        visit(i + w);
-                    }
-                }
-            }
-            // 7. Shape statistics and check.
-            let mut grown = vec![0usize; k + 1];
-            let mut border = vec![false; k + 1];
-            let mut hy0 = vec![f32::INFINITY; k + 1];
-            let mut hy1 = vec![f32::NEG_INFINITY; k + 1];
-            if k > 0 {
-                for (y, ((rrow, zrow), brow)) in region
-                    .chunks_exact(w)
-                    .zip(depth.chunks_exact(w))
-                    .zip(bearings.chunks_exact(w))
-                    .enumerate()
-                {
-                    let edge_row = y == 0 || y + 1 == h;
-                    for (x, ((r, &z), b)) in rrow.iter().zip(zrow).zip(brow).enumerate() {
-                        let r = *r as usize;
-                        if r == 0 {
-                            continue;
-                        }
-                        grown[r] += 1;
-                        if edge_row || x == 0 || x + 1 == w {
-                            border[r] = true;
-                        }
-                        if z > 0.0 && !b[0].is_nan() {
-                            hy0[r] = hy0[r].min(b[1] * z);
-                            hy1[r] = hy1[r].max(b[1] * z);
-                        }
-                    }
-                }
-            }
-            let mut kept = vec![true; k + 1];
-            for r in 1..=k {
-                let height = if hy1[r] >= hy0[r] {
-                    hy1[r] - hy0[r]
-                } else {
-                    0.0
-                };
-                if let Some(c) = s.shape_check {
-                    kept[r] = height >= c.min_height || border[r];
-                }
-                components.push(Component {
-                    area: areas[r - 1],
-                    grown_area: grown[r],
-                    height_m: height,
-                    median_depth: median[r],
-                    touches_border: border[r],
-                    kept: kept[r],
-                });
-            }
-            if k > 0 {
-                for (p, r) in sc.person.iter_mut().zip(region.iter()) {
-                    if *r > 0 && kept[*r as usize] {
-                        *p = 255;
-                        any_person = true;
-                    }
-                }
-            }
+        // Unknown where thermal says nothing, static where it does; persons are added below.
+        for (o, &c) in out.data.iter_mut().zip(valid) {
+            *o = if c > 0 { STATIC } else { UNKNOWN };
         }
-        // 8. Safety margin.
-        let person: &[u8] = if s.safety_margin > 0 && any_person {
-            morph(
-                &mat_ref(&sc.person, w, h)?,
-                &mut sc.margin_mat,
-                2 * s.safety_margin + 1,
-                false,
-            )?;
-            bytes(&sc.margin_mat)?
-        } else {
-            &sc.person
-        };
+        let mut components = Vec::new();
         let mut person_pixels = 0;
-        for ((o, &p), &c) in out.data.iter_mut().zip(person).zip(covered) {
-            *o = if p > 0 {
-                person_pixels += 1;
-                PERSON
-            } else if c {
-                STATIC
-            } else {
-                UNKNOWN
-            };
+        if let Some(covered_box) = covered_box {
+            let roi = covered_box.around_covered(&s, w, h);
+            let sc = &mut self.scratch;
+            // 2–4. Bilateral filter, band and opening, on the ROI only.
+            band::opened_band(
+                &frame.thermal.data,
+                valid,
+                w,
+                roi,
+                &s,
+                &self.in_band,
+                self.cold,
+                &mut sc.band,
+                &mut sc.opened,
+            )?;
+            let grown = grow::components(
+                &GrowInput {
+                    width: w,
+                    height: h,
+                    depth: &frame.depth.data[..n],
+                    bearings: &self.bearings[..n],
+                    valid,
+                    roi,
+                },
+                &s,
+                sc,
+            )?;
+            components = grown.components;
+            if let Some(person_box) = grown.person_box {
+                person_pixels = mark_persons(&mut out.data, w, h, person_box, &s, sc)?;
+            }
         }
         Ok(HumanMask {
             mask: out,
@@ -771,6 +540,52 @@ impl Masker {
             unknown_policy: s.unknown_policy,
         })
     }
+}
+
+/// Step 8: the person pixels of `sc.person` (over `person_box`) dilated by the safety margin
+/// into `mask`; returns the number of person pixels.
+fn mark_persons(
+    mask: &mut [u8],
+    w: usize,
+    h: usize,
+    person_box: Rect,
+    s: &MaskSettings,
+    sc: &mut Scratch,
+) -> Result<usize, MaskError> {
+    let m = s.safety_margin.max(0) as usize;
+    // The margin's dilation reads only person pixels, all inside the box: grown by the
+    // margin it holds every pixel the dilation can reach.
+    let r = person_box.padded(m, w, h);
+    let person: &[u8] = if m > 0 {
+        let tmp = &mut sc.seeds;
+        tmp.clear();
+        tmp.resize(r.w * r.h, 0);
+        for y in person_box.y..person_box.y + person_box.h {
+            let src = (y - person_box.y) * person_box.w;
+            let dst = (y - r.y) * r.w + (person_box.x - r.x);
+            tmp[dst..dst + person_box.w].copy_from_slice(&sc.person[src..src + person_box.w]);
+        }
+        morph(
+            &mat_ref(tmp, r.w, r.h)?,
+            &mut sc.margin_mat,
+            2 * s.safety_margin + 1,
+            false,
+        )?;
+        bytes(&sc.margin_mat)?
+    } else {
+        &sc.person
+    };
+    let mut count = 0;
+    for (y, row) in person.chunks_exact(r.w).enumerate() {
+        let i = (r.y + y) * w + r.x;
+        for (o, &p) in mask[i..i + r.w].iter_mut().zip(row) {
+            if p > 0 {
+                *o = PERSON;
+                count += 1;
+            }
+        }
+    }
+    Ok(count)
 }
 
 fn nalgebra_point(u: usize, v: usize) -> nalgebra::Point2<f64> {
