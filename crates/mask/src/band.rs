@@ -95,7 +95,7 @@ pub(crate) struct BandScratch {
 }
 
 /// Rows per strip over which the bilateral filter runs on column runs of undecided pixels.
-const STRIP: usize = 32;
+const STRIP: usize = 64;
 /// Undecided column runs closer than this are filtered together (one OpenCV call each).
 const GAP: usize = 24;
 
@@ -117,11 +117,16 @@ pub(crate) fn opened_band(
     let n = rw * rh;
     // Uncovered pixels at the cold end, so they do not bleed into the band.
     sc.grey.clear();
-    for y in roi.y..roi.y + rh {
+    sc.grey.resize(n, cold);
+    for (y, dst) in (roi.y..).zip(sc.grey.chunks_exact_mut(rw)) {
         let i = y * w + roi.x;
-        let (g, c) = (&thermal[i..i + rw], &valid[i..i + rw]);
-        sc.grey
-            .extend(g.iter().zip(c).map(|(g, c)| if *c > 0 { *g } else { cold }));
+        let cells = dst
+            .iter_mut()
+            .zip(&thermal[i..i + rw])
+            .zip(&valid[i..i + rw]);
+        for ((d, &g), &c) in cells {
+            *d = if c > 0 { g } else { cold };
+        }
     }
     let covered = |k: usize| valid[(roi.y + k / rw) * w + roi.x + k % rw] > 0;
     sc.band.clear();
@@ -174,7 +179,8 @@ fn classify(
     }
     sc.undecided.clear();
     sc.undecided.resize(rw * rh, 0);
-    let mut any = false;
+    let interval = band_interval(in_band);
+    let mut any = 0u8;
     for y in 0..rh {
         let i = (roi.y + y) * w + roi.x;
         let row = y * rw..(y + 1) * rw;
@@ -183,22 +189,37 @@ fn classify(
             .zip(&mut sc.undecided[row.clone()])
             .zip(low[row.clone()].iter().zip(&high[row]))
             .zip(&valid[i..i + rw]);
-        for (((b, u), (&lo, &hi)), &c) in cells {
-            if c == 0 {
-                continue;
+        match interval {
+            // The usual band, an interval of grey values: comparisons only, so the loop
+            // vectorises.
+            Some((a, b)) => {
+                for (((band, u), (&lo, &hi)), &c) in cells {
+                    let inside = (lo >= a) & (hi <= b);
+                    let outside = (hi < a) | (lo > b);
+                    *band = if (c > 0) & inside { 255 } else { 0 };
+                    *u = u8::from((c > 0) & !inside & !outside);
+                    any |= *u;
+                }
             }
-            let inside = prefix[hi as usize + 1] - prefix[lo as usize];
-            if inside == 0 {
-                *b = 0;
-            } else if inside as usize == hi as usize - lo as usize + 1 {
-                *b = 255;
-            } else {
-                *u = 1;
-                any = true;
+            None => {
+                for (((band, u), (&lo, &hi)), &c) in cells {
+                    if c == 0 {
+                        continue;
+                    }
+                    let inside = prefix[hi as usize + 1] - prefix[lo as usize];
+                    if inside == 0 {
+                        *band = 0;
+                    } else if inside as usize == hi as usize - lo as usize + 1 {
+                        *band = 255;
+                    } else {
+                        *u = 1;
+                        any = 1;
+                    }
+                }
             }
         }
     }
-    if !any {
+    if any == 0 {
         return Ok(());
     }
     for y0 in (0..rh).step_by(STRIP) {
@@ -247,6 +268,21 @@ fn classify(
         }
     }
     Ok(())
+}
+
+/// The grey values of the band as one interval `[a, b]`, when they form one. An empty band
+/// gives `[255, 0]`: nothing is decided inside, only the full window `[0, 255]` is left
+/// undecided (and then filtered and tested exactly).
+fn band_interval(in_band: &[bool; 256]) -> Option<(u8, u8)> {
+    let first = in_band.iter().position(|b| *b);
+    let last = in_band.iter().rposition(|b| *b);
+    match (first, last) {
+        (Some(a), Some(b)) => in_band[a..=b]
+            .iter()
+            .all(|v| *v)
+            .then_some((a as u8, b as u8)),
+        _ => Some((255, 0)),
+    }
 }
 
 /// Bilateral filter over `part` of the `rw`-wide ROI image `grey` (its neighbours outside

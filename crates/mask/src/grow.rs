@@ -14,6 +14,9 @@ use opencv::core::CV_32S;
 use opencv::imgproc;
 use opencv::prelude::*;
 
+/// Size of the square within which covered pixels may join a component.
+const NEAR: usize = 5;
+
 /// A pixel `(x, y)` as a queue entry: coordinates rather than an index, so popping one
 /// needs no division (the masker checks that both fit 16 bits).
 fn pack(x: usize, y: usize) -> u32 {
@@ -37,20 +40,21 @@ pub(crate) struct GrowInput<'a> {
     pub(crate) depth: &'a [f32],
     /// Undistorted normalised coordinates per depth pixel (NaN where unknown).
     pub(crate) bearings: &'a [[f32; 2]],
-    /// Thermal coverage per depth pixel (> 0: covered).
+    /// Thermal coverage per depth pixel (> 0: covered; all inside `roi`).
     pub(crate) valid: &'a [u8],
     /// The thermal ROI that `Scratch::opened` covers.
     pub(crate) roi: Rect,
 }
 
-/// The components of a frame, and the box of the kept persons' pixels (`Scratch::person`).
+/// The components of a frame, and the box of the kept persons' pixels (255 in the
+/// frame-sized `Scratch::person`).
 pub(crate) struct Grown {
     pub(crate) components: Vec<Component>,
     pub(crate) person_box: Option<Rect>,
 }
 
 /// Label, grow and check the components of `sc.opened`; the kept persons' pixels go to
-/// `sc.person` (255 over the returned box).
+/// `sc.person` (255; all inside the returned box).
 pub(crate) fn components(
     inp: &GrowInput<'_>,
     s: &MaskSettings,
@@ -105,36 +109,38 @@ pub(crate) fn components(
             person_box: None,
         });
     }
-    // Region ids over the frame; the seeds (over the ROI) and the queue's start, in raster
-    // order.
+    // Region ids over the frame; the seeds (over the label box grown by the reach of their
+    // dilation below) and the queue's start, in raster order.
     sc.region.clear();
     sc.region.resize(w * h, 0);
     let region = &mut sc.region[..];
+    let sb = bx.padded(NEAR / 2, w, h);
     sc.seeds.clear();
-    sc.seeds.resize(roi.w * roi.h, 0);
+    sc.seeds.resize(sb.w * sb.h, 0);
     let queue = &mut sc.queue;
     queue.clear();
+    // Depths of each component's thermal pixels (buffers kept between frames).
+    let depths = &mut sc.depths;
+    depths.resize_with(k + 1, Vec::new);
+    depths.iter_mut().for_each(Vec::clear);
     for (y, lrow) in (bx.y..).zip(labels.chunks_exact(bx.w)) {
         let i0 = y * w + bx.x;
-        let s0 = (y - roi.y) * roi.w + (bx.x - roi.x);
+        let s0 = (y - sb.y) * sb.w + (bx.x - sb.x);
         let seeds = &mut sc.seeds[s0..s0 + bx.w];
         for (x, (&l, seed)) in (bx.x..).zip(lrow.iter().zip(seeds)) {
             let r = id_of.get(l as usize).copied().unwrap_or(0);
             if r > 0 {
-                region[i0 + x - bx.x] = r;
+                let i = i0 + x - bx.x;
+                region[i] = r;
                 *seed = 255;
                 queue.push(pack(x, y));
+                if depth[i] > 0.0 {
+                    depths[r as usize].push(depth[i]);
+                }
             }
         }
     }
     // Component 3D statistics from their thermal pixels.
-    let mut depths: Vec<Vec<f32>> = vec![Vec::new(); k + 1];
-    for &q in queue.iter() {
-        let i = index(q, w);
-        if depth[i] > 0.0 {
-            depths[region[i] as usize].push(depth[i]);
-        }
-    }
     let median: Vec<f32> = depths
         .iter_mut()
         .map(|d| {
@@ -172,16 +178,46 @@ pub(crate) fn components(
         .collect();
     // 6. Depth growing.
     if let Some(g) = s.grow {
-        // Covered pixels may join only within 2 px of a component; all covered pixels lie
-        // inside the ROI, and so does this dilation of the seeds.
+        // Covered pixels may join only within 2 px of a component. Those that may not are
+        // marked -1 in `region`, so one test rejects them and pixels already taken.
         morph(
-            &mat_ref(&sc.seeds, roi.w, roi.h)?,
+            &mat_ref(&sc.seeds, sb.w, sb.h)?,
             &mut sc.near_mat,
-            5,
+            NEAR as i32,
             false,
         )?;
         let near = bytes(&sc.near_mat)?;
-        let near_at = |x: usize, y: usize| near[(y - roi.y) * roi.w + (x - roi.x)];
+        // Branch-free per row segment (outside the seed box nothing is near), so it
+        // vectorises.
+        let block = |r: &mut [i32], c: &[u8], near: Option<&[u8]>| match near {
+            Some(n) => {
+                for ((r, &c), &n) in r.iter_mut().zip(c).zip(n) {
+                    *r = if c > 0 && n == 0 && *r == 0 { -1 } else { *r };
+                }
+            }
+            None => {
+                for (r, &c) in r.iter_mut().zip(c) {
+                    *r = if c > 0 && *r == 0 { -1 } else { *r };
+                }
+            }
+        };
+        for y in roi.y..roi.y + roi.h {
+            let i0 = y * w;
+            let (a, b) = (roi.x, roi.x + roi.w);
+            if y < sb.y || y >= sb.y + sb.h {
+                block(&mut region[i0 + a..i0 + b], &valid[i0 + a..i0 + b], None);
+                continue;
+            }
+            let (sa, se) = (sb.x, sb.x + sb.w);
+            let nrow = &near[(y - sb.y) * sb.w..(y - sb.y + 1) * sb.w];
+            block(&mut region[i0 + a..i0 + sa], &valid[i0 + a..i0 + sa], None);
+            block(
+                &mut region[i0 + sa..i0 + se],
+                &valid[i0 + sa..i0 + se],
+                Some(nrow),
+            );
+            block(&mut region[i0 + se..i0 + b], &valid[i0 + se..i0 + b], None);
+        }
         let (mut gymin, mut gymax) = (ymin.clone(), ymax.clone());
         let r2 = g.radius * g.radius;
         let mut head = 0;
@@ -198,7 +234,7 @@ pub(crate) fn components(
             let step = g.depth_step + g.depth_step_rel * zp;
             let (ccx, ccz) = (cx[r], cz[r]);
             let mut visit = |j: usize, jx: usize, jy: usize| {
-                if region[j] != 0 || (valid[j] > 0 && near_at(jx, jy) == 0) {
+                if region[j] != 0 {
                     return;
                 }
                 let z = depth[j];
@@ -235,11 +271,17 @@ pub(crate) fn components(
             }
         }
     }
-    // 7. Shape statistics (every region pixel is in the queue once) and check.
+    // 7. Shape statistics (every region pixel is in the queue once) and check. Without the
+    // check every component is kept, so the same pass marks the persons.
+    sc.person.clear();
+    sc.person.resize(w * h, 0);
+    let person = &mut sc.person[..];
+    let all_kept = s.shape_check.is_none();
     let mut grown = vec![0usize; k + 1];
     let mut border = vec![false; k + 1];
     let mut hy0 = vec![f32::INFINITY; k + 1];
     let mut hy1 = vec![f32::NEG_INFINITY; k + 1];
+    let mut bounds = Bounds::default();
     for &q in queue.iter() {
         let (x, y) = unpack(q);
         let i = y * w + x;
@@ -252,6 +294,10 @@ pub(crate) fn components(
         if z > 0.0 && !b[0].is_nan() {
             hy0[r] = hy0[r].min(b[1] * z);
             hy1[r] = hy1[r].max(b[1] * z);
+        }
+        if all_kept {
+            person[i] = 255;
+            bounds.add(x, y);
         }
     }
     let mut kept = vec![true; k + 1];
@@ -274,36 +320,55 @@ pub(crate) fn components(
             kept: kept[r],
         });
     }
-    // The kept persons' pixels over their bounding box.
-    let (mut x0, mut x1, mut y0, mut y1) = (usize::MAX, 0, usize::MAX, 0);
-    for &q in queue.iter() {
-        let (x, y) = unpack(q);
-        if kept[region[y * w + x] as usize] {
-            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
-        }
-    }
-    if x0 > x1 {
-        return Ok(Grown {
-            components,
-            person_box: None,
-        });
-    }
-    let pb = Rect {
-        x: x0,
-        y: y0,
-        w: x1 + 1 - x0,
-        h: y1 + 1 - y0,
-    };
-    sc.person.clear();
-    sc.person.resize(pb.w * pb.h, 0);
-    for &q in queue.iter() {
-        let (x, y) = unpack(q);
-        if kept[region[y * w + x] as usize] {
-            sc.person[(y - pb.y) * pb.w + (x - pb.x)] = 255;
+    if !all_kept {
+        for &q in queue.iter() {
+            let (x, y) = unpack(q);
+            let i = y * w + x;
+            if kept[region[i] as usize] {
+                person[i] = 255;
+                bounds.add(x, y);
+            }
         }
     }
     Ok(Grown {
         components,
-        person_box: Some(pb),
+        person_box: bounds.rect(),
     })
+}
+
+/// A growing bounding box of pixels.
+struct Bounds {
+    x0: usize,
+    x1: usize,
+    y0: usize,
+    y1: usize,
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Bounds {
+            x0: usize::MAX,
+            x1: 0,
+            y0: usize::MAX,
+            y1: 0,
+        }
+    }
+}
+
+impl Bounds {
+    fn add(&mut self, x: usize, y: usize) {
+        self.x0 = self.x0.min(x);
+        self.x1 = self.x1.max(x);
+        self.y0 = self.y0.min(y);
+        self.y1 = self.y1.max(y);
+    }
+
+    fn rect(&self) -> Option<Rect> {
+        (self.x0 <= self.x1).then(|| Rect {
+            x: self.x0,
+            y: self.y0,
+            w: self.x1 + 1 - self.x0,
+            h: self.y1 + 1 - self.y0,
+        })
+    }
 }

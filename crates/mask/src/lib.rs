@@ -311,8 +311,10 @@ struct Scratch {
     seeds: Vec<u8>,
     /// Every pixel of every region, seeds first (the growing queue), as packed `(x, y)`.
     queue: Vec<u32>,
-    /// Person pixels over the person ROI, before the safety margin.
+    /// Person pixels (255) over the frame, before the safety margin.
     person: Vec<u8>,
+    /// Depths of each component's thermal pixels.
+    depths: Vec<Vec<f32>>,
     labels: Mat,
     stats: Mat,
     centroids: Mat,
@@ -542,8 +544,8 @@ impl Masker {
     }
 }
 
-/// Step 8: the person pixels of `sc.person` (over `person_box`) dilated by the safety margin
-/// into `mask`; returns the number of person pixels.
+/// Step 8: the person pixels of `sc.person` (frame-sized, all inside `person_box`) dilated
+/// by the safety margin into `mask`; returns the number of person pixels.
 fn mark_persons(
     mask: &mut [u8],
     w: usize,
@@ -553,31 +555,15 @@ fn mark_persons(
     sc: &mut Scratch,
 ) -> Result<usize, MaskError> {
     let m = s.safety_margin.max(0) as usize;
-    // The margin's dilation reads only person pixels, all inside the box: grown by the
-    // margin it holds every pixel the dilation can reach.
+    // The dilation reads only person pixels, all inside the box: grown by the margin, the
+    // box holds every pixel the dilation can reach.
     let r = person_box.padded(m, w, h);
-    let person: &[u8] = if m > 0 {
-        let tmp = &mut sc.seeds;
-        tmp.clear();
-        tmp.resize(r.w * r.h, 0);
-        for y in person_box.y..person_box.y + person_box.h {
-            let src = (y - person_box.y) * person_box.w;
-            let dst = (y - r.y) * r.w + (person_box.x - r.x);
-            tmp[dst..dst + person_box.w].copy_from_slice(&sc.person[src..src + person_box.w]);
-        }
-        morph(
-            &mat_ref(tmp, r.w, r.h)?,
-            &mut sc.margin_mat,
-            2 * s.safety_margin + 1,
-            false,
-        )?;
-        bytes(&sc.margin_mat)?
-    } else {
-        &sc.person
-    };
+    let person = mat_ref(&sc.person, w, h)?;
+    let part = person.roi(r.cv())?;
+    morph(&part, &mut sc.margin_mat, 2 * s.safety_margin + 1, false)?;
     let mut count = 0;
-    for (y, row) in person.chunks_exact(r.w).enumerate() {
-        let i = (r.y + y) * w + r.x;
+    for (y, row) in (r.y..).zip(bytes(&sc.margin_mat)?.chunks_exact(r.w)) {
+        let i = y * w + r.x;
         for (o, &p) in mask[i..i + r.w].iter_mut().zip(row) {
             if p > 0 {
                 *o = PERSON;
