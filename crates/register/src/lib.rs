@@ -373,8 +373,7 @@ impl Registrar {
         } else {
             self.rgb.project_all(&out.depth.data, w, o.occlusion);
             self.rgb.sample::<3>(
-                &out.depth.data,
-                w,
+                (&out.depth.data, w),
                 &raw.rgb.data,
                 o.rgb_sampling,
                 occlusion,
@@ -399,8 +398,7 @@ impl Registrar {
             (Some(t), Some(img)) => {
                 t.project_all(&out.depth.data, w, o.occlusion);
                 t.sample::<1>(
-                    &out.depth.data,
-                    w,
+                    (&out.depth.data, w),
                     &img.data,
                     o.thermal_sampling,
                     occlusion,

@@ -117,8 +117,9 @@ impl Reach {
         let t = t.map(f64::from);
         let n = rays[0].len();
         let (mut z_lo, mut z_hi) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for i in 0..n {
-            let a = [rays[0][i], rays[1][i], rays[2][i]].map(f64::from);
+        let all = rays[0].iter().zip(rays[1]).zip(rays[2]);
+        for ((&ax, &ay), &az) in all {
+            let a = [ax, ay, az].map(f64::from);
             let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
             if a.iter().all(|v| v.is_finite()) {
                 // In front of the target (the projection needs z_t > 1e-4).

@@ -315,12 +315,12 @@ impl Target {
     }
 
     /// Second pass: sample `image` (`C` channels interleaved) at every seen, unoccluded point
-    /// into `out` and `valid` (`tolerance`: the z-buffer's absolute and relative tolerance, or
-    /// `None` without occlusion); every other pixel gets 0.
+    /// of the depth image `(z, depth_width)` into `out` and `valid` (`tolerance`: the
+    /// z-buffer's absolute and relative tolerance, or `None` without occlusion); every other
+    /// pixel gets 0.
     pub(crate) fn sample<const C: usize>(
         &mut self,
-        z: &[f32],
-        depth_width: usize,
+        (z, depth_width): (&[f32], usize),
         image: &[u8],
         sampling: Sampling,
         tolerance: Option<(f32, f32)>,
@@ -359,5 +359,49 @@ impl Target {
             );
         }
         self.spans = spans;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use nalgebra::Point2;
+    use rdh_core::Rig;
+
+    /// The depth-interval prefilter never drops a point the projection accepts.
+    #[test]
+    fn reach_is_conservative_on_the_paper_rig() {
+        let rig = Rig::paper();
+        let d = rig.depth;
+        let bearings: Vec<[f32; 2]> = (0..d.height)
+            .flat_map(|v| (0..d.width).map(move |u| (u, v)))
+            .map(|(u, v)| {
+                d.normalized(&Point2::new(u as f64, v as f64))
+                    .map(|n| [n.x as f32, n.y as f32])
+                    .unwrap_or([f32::NAN; 2])
+            })
+            .collect();
+        let t = rig.thermal.unwrap();
+        let mut target = Target::new(&d, &bearings, &t.camera, &t.thermal_from_depth, 1.5, 20.0);
+        let reach = target
+            .reach
+            .clone()
+            .expect("the narrow thermal view uses the prefilter");
+        target.row.resize(1);
+        let (mut seen, mut kept) = (0, 0);
+        for i in (0..d.width * d.height).step_by(13) {
+            for k in 1..=200 {
+                let z = 0.1 * k as f32;
+                target.project(i, &[z]);
+                if target.row.z[0] > 0.0 {
+                    seen += 1;
+                    let inside = z >= reach.z_lo[i] && z <= reach.z_hi[i];
+                    kept += usize::from(inside);
+                    assert!(inside, "pixel {i} at {z} m is seen but outside its reach");
+                }
+            }
+        }
+        assert!(seen > 1000 && kept == seen, "{seen} seen");
     }
 }
