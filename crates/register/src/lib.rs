@@ -44,6 +44,7 @@ use rdh_core::{PinholeCamera, RawFrame, RdhFrame, Rig};
 
 mod reach;
 mod sample;
+mod simd;
 mod target;
 
 use target::Target;
@@ -428,7 +429,7 @@ pub fn register_frame(
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use rdh_core::image::DepthMmImage;
+    use rdh_core::image::{DepthMmImage, GrayImage, RgbImage};
     use rdh_core::{Distortion, Pose};
     use target::monotonic_radius;
 
@@ -473,6 +474,75 @@ mod tests {
             assert_eq!(f.thermal_valid.data[i], 0);
         }
         assert!((f.depth.data[1] - 1.5).abs() < 1e-6);
+    }
+
+    /// Every vector variant the CPU runs gives the baseline's output, bit for bit.
+    #[test]
+    fn simd_variants_agree_with_the_baseline() {
+        use simd::Simd;
+        let rig = Rig::paper();
+        let (w, h) = (rig.depth.width, rig.depth.height);
+        let mut depth = DepthMmImage::new(w, h, 1);
+        for (i, d) in depth.data.iter_mut().enumerate() {
+            let (x, y) = (i % w, i / w);
+            let near = (200..300).contains(&x) && (100..380).contains(&y);
+            *d = if i % 97 == 0 {
+                0
+            } else if near {
+                1400
+            } else {
+                2500 + (x % 23) as u16 * 40
+            };
+        }
+        let mut rgb = RgbImage::new(rig.rgb.width, rig.rgb.height, 3);
+        for (i, v) in rgb.data.iter_mut().enumerate() {
+            *v = (i.wrapping_mul(2654435761) >> 13) as u8;
+        }
+        let t = rig.thermal.unwrap().camera;
+        let mut thermal = GrayImage::new(t.width, t.height, 1);
+        for (i, v) in thermal.data.iter_mut().enumerate() {
+            *v = (i.wrapping_mul(40503) >> 7) as u8;
+        }
+        let raw = RawFrame {
+            index: 0,
+            timestamp: 0.0,
+            rgb,
+            depth,
+            thermal: Some(thermal),
+        };
+        let detected = Simd::detect();
+        let mut variants = vec![Simd::Baseline];
+        if matches!(detected, Simd::Avx2 | Simd::Avx512) {
+            variants.push(Simd::Avx2);
+        }
+        if detected == Simd::Avx512 {
+            variants.push(Simd::Avx512);
+        }
+        for sampling in [Sampling::Bilinear, Sampling::Nearest] {
+            let o = RegisterOptions {
+                rgb_sampling: sampling,
+                thermal_sampling: sampling,
+                ..RegisterOptions::default()
+            };
+            let mut frames = Vec::new();
+            for &v in &variants {
+                let mut reg = Registrar::new(&rig, &o).unwrap();
+                reg.rgb.force_simd(v);
+                if let Some(t) = reg.thermal.as_mut() {
+                    t.force_simd(v);
+                }
+                frames.push(reg.register(&raw).unwrap());
+            }
+            let base = &frames[0];
+            assert!(base.rgb_valid.data.iter().filter(|v| **v > 0).count() > w * h / 2);
+            assert!(base.thermal_valid.data.iter().any(|v| *v > 0));
+            for f in &frames[1..] {
+                assert_eq!(f.rgb.data, base.rgb.data);
+                assert_eq!(f.rgb_valid.data, base.rgb_valid.data);
+                assert_eq!(f.thermal.data, base.thermal.data);
+                assert_eq!(f.thermal_valid.data, base.thermal_valid.data);
+            }
+        }
     }
 
     #[test]

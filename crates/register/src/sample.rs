@@ -7,6 +7,7 @@
 //! weights are quantised to 1/2048 per axis, so a sample differs from the exact float
 //! interpolation by at most 255/1024 before rounding, i.e. by at most one grey level after it.
 
+use crate::simd::Simd;
 use crate::target::Row;
 use crate::Sampling;
 
@@ -14,18 +15,6 @@ use crate::Sampling;
 const BITS: u32 = 11;
 /// A weight of one.
 const ONE: u32 = 1 << BITS;
-
-/// True when the CPU has AVX2 (detected once per registrar, not per frame).
-pub(crate) fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 /// `x` truncated towards zero and clamped to `[0, max]` (`max` a whole number below 2^31);
 /// NaN gives 0.
@@ -88,8 +77,8 @@ impl Taps {
 
     /// Sample `image` (`w` x `h`, `C` channels interleaved, `w, h >= 1`) at `row[..n]` into
     /// `out` (`C` per pixel) and `valid`: the sample and 255 where the point is seen
-    /// (`row.z > 0`) and not occluded, else 0. `avx2`: the caller detected AVX2, so the
-    /// vectorised steps may use it.
+    /// (`row.z > 0`) and not occluded, else 0. `simd`: what the CPU offers (detected by the
+    /// caller) for the vectorised steps.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn sample<const C: usize>(
         &mut self,
@@ -99,20 +88,35 @@ impl Taps {
         image: &[u8],
         sampling: Sampling,
         occlusion: Option<&Occlusion<'_>>,
-        avx2: bool,
+        simd: Simd,
         out: &mut [u8],
         valid: &mut [u8],
     ) {
         self.resize(n);
         let a = (image, sampling, occlusion);
-        #[cfg(target_arch = "x86_64")]
-        if avx2 {
-            // SAFETY: the caller detected AVX2.
-            unsafe { self.sample_avx2::<C>(row, n, (w, h), a, out, valid) };
-            return;
+        // SAFETY (both unsafe blocks): `simd` is what the CPU reported.
+        match simd {
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { self.sample_avx512::<C>(row, n, (w, h), a, out, valid) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { self.sample_avx2::<C>(row, n, (w, h), a, out, valid) },
+            _ => self.sample_impl::<C>(row, n, (w, h), a, out, valid),
         }
-        let _ = avx2;
-        self.sample_impl::<C>(row, n, (w, h), a, out, valid);
+    }
+
+    /// [`Taps::sample`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl,avx512dq")]
+    fn sample_avx512<const C: usize>(
+        &mut self,
+        row: &Row,
+        n: usize,
+        size: (usize, usize),
+        args: (&[u8], Sampling, Option<&Occlusion<'_>>),
+        out: &mut [u8],
+        valid: &mut [u8],
+    ) {
+        self.sample_impl::<C>(row, n, size, args, out, valid);
     }
 
     /// [`Taps::sample`] compiled for AVX2 (no FMA: bit for bit the baseline's results).

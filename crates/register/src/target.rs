@@ -10,6 +10,7 @@
 
 use crate::reach::Reach;
 use crate::sample::{trunc_clamped, Occlusion, Taps};
+use crate::simd::Simd;
 use crate::Sampling;
 use rdh_core::{PinholeCamera, Pose};
 
@@ -59,8 +60,8 @@ pub(crate) struct Target {
     ray_z: Vec<f32>,
     /// Per depth pixel, the depths at which the target can see it (when that prefilter pays).
     reach: Option<Reach>,
-    /// The CPU has AVX2 (the vectorised loops then use 8 lanes).
-    avx2: bool,
+    /// The vector instructions the row loops may use.
+    simd: Simd,
     /// Per-frame scratch.
     row: Row,
     taps: Taps,
@@ -69,10 +70,17 @@ pub(crate) struct Target {
     spans: Vec<(u32, u32)>,
 }
 
-/// [`Reach::span`] compiled for AVX2 (whose packed 32-bit min / max the reductions need).
+/// [`Reach::span`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn reach_span_avx2(reach: &Reach, r: usize, base: usize, z: &[f32]) -> (usize, usize) {
+    reach.span(r, base, z)
+}
+
+/// [`Reach::span`] compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl,avx512dq")]
+fn reach_span_avx512(reach: &Reach, r: usize, base: usize, z: &[f32]) -> (usize, usize) {
     reach.span(r, base, z)
 }
 
@@ -159,7 +167,7 @@ impl Target {
             ray_y,
             ray_z,
             reach,
-            avx2: crate::sample::has_avx2(),
+            simd: Simd::detect(),
             row: Row::default(),
             taps: Taps::default(),
             zbuf: Vec::new(),
@@ -167,21 +175,29 @@ impl Target {
         }
     }
 
+    /// Use `simd` (tests compare the variants; the caller must make sure the CPU has it).
+    #[cfg(test)]
+    pub(crate) fn force_simd(&mut self, simd: Simd) {
+        self.simd = simd;
+    }
+
     /// Project depths `z` of the depth pixels starting at `base` into `row[..z.len()]`.
     /// Returns the span of `row` that the target sees: `(lo, hi)`, empty when `lo >= hi`.
     fn project(&mut self, base: usize, z: &[f32]) -> (usize, usize) {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only when the CPU reported AVX2.
-            return unsafe {
-                if self.has_distortion {
-                    self.project_span_avx2::<true>(base, z)
-                } else {
-                    self.project_span_avx2::<false>(base, z)
-                }
-            };
+        let d = self.has_distortion;
+        // SAFETY (both unsafe blocks): `simd` is what the CPU reported.
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 if d => return unsafe { self.project_span_avx512::<true>(base, z) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => return unsafe { self.project_span_avx512::<false>(base, z) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 if d => return unsafe { self.project_span_avx2::<true>(base, z) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => return unsafe { self.project_span_avx2::<false>(base, z) },
+            _ => {}
         }
-        if self.has_distortion {
+        if d {
             self.project_span::<true>(base, z)
         } else {
             self.project_span::<false>(base, z)
@@ -194,12 +210,14 @@ impl Target {
         let Some(reach) = &self.reach else {
             return (0, z.len());
         };
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only when the CPU reported AVX2.
-            return unsafe { reach_span_avx2(reach, r, base, z) };
+        // SAFETY (both unsafe blocks): `simd` is what the CPU reported.
+        match self.simd {
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { reach_span_avx512(reach, r, base, z) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { reach_span_avx2(reach, r, base, z) },
+            _ => reach.span(r, base, z),
         }
-        reach.span(r, base, z)
     }
 
     /// [`Target::project_span`] compiled for AVX2: twice the lanes of the SSE2 baseline.
@@ -207,6 +225,17 @@ impl Target {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn project_span_avx2<const DISTORT: bool>(&mut self, base: usize, z: &[f32]) -> (usize, usize) {
+        self.project_span::<DISTORT>(base, z)
+    }
+
+    /// [`Target::project_span`] compiled for AVX-512 (again without FMA).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512bw,avx512vl,avx512dq")]
+    fn project_span_avx512<const DISTORT: bool>(
+        &mut self,
+        base: usize,
+        z: &[f32],
+    ) -> (usize, usize) {
         self.project_span::<DISTORT>(base, z)
     }
 
@@ -353,7 +382,7 @@ impl Target {
                 image,
                 sampling,
                 occlusion.as_ref(),
-                self.avx2,
+                self.simd,
                 out,
                 valid,
             );
