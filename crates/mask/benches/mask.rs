@@ -1,10 +1,15 @@
 //! Human mask at the paper rig's depth resolution (512x424).
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
+#[path = "support/thread_cpu.rs"]
+mod thread_cpu;
+
+use criterion::measurement::Measurement;
 use criterion::{criterion_group, criterion_main, Criterion};
 use rdh_core::image::{DepthImage, GrayImage, RgbImage};
 use rdh_core::{RdhFrame, Rig};
 use rdh_mask::{MaskSettings, Masker, ShapeCheck};
+use thread_cpu::ThreadCpu;
 
 /// A wall at 3 m, two people at 2 m (grey 60, black-hot), thermal coverage `cover` of the
 /// frame's width and height around the centre.
@@ -49,9 +54,12 @@ fn one_thread() {
     opencv::core::set_num_threads(1).expect("OpenCV thread count");
 }
 
-fn bench(c: &mut Criterion) {
+/// Every case at the paper rig's depth resolution, under `group` ("wall": wall time, "cpu":
+/// this thread's CPU time, i.e. one core however loaded the machine is).
+fn run<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     one_thread();
     let rig = Rig::paper();
+    let mut g = c.benchmark_group(group);
     for (name, cover, settings) in [
         ("mask_512x424_wide_coverage", 0.95, MaskSettings::default()),
         ("mask_512x424_paper_coverage", 0.35, MaskSettings::default()),
@@ -67,37 +75,23 @@ fn bench(c: &mut Criterion) {
         let f = frame(512, 424, cover);
         let mut masker = Masker::new(&rig, &settings).unwrap();
         assert!(masker.compute(&f).unwrap().person_pixels > 0);
-        c.bench_function(name, |b| b.iter(|| masker.compute(&f).unwrap()));
+        g.bench_function(name, |b| b.iter(|| masker.compute(&f).unwrap()));
     }
+    g.finish();
 }
 
-/// Nanoseconds this thread has spent on a CPU (`/proc/thread-self/schedstat`), so the numbers
-/// printed below mean something on a shared, loaded machine where wall time does not.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
+fn wall(c: &mut Criterion) {
+    run(c, "wall");
 }
 
-/// CPU time per frame (not wall time): printed after the criterion runs.
-fn cpu_time(_c: &mut Criterion) {
-    one_thread();
-    let rig = Rig::paper();
-    let f = frame(512, 424, 0.95);
-    let mut masker = Masker::new(&rig, &MaskSettings::default()).unwrap();
-    let n = 100;
-    if let Some(t0) = thread_cpu_ns() {
-        for _ in 0..n {
-            masker.compute(&f).unwrap();
-        }
-        if let Some(t1) = thread_cpu_ns() {
-            println!(
-                "mask_512x424_wide_coverage: {:.2} ms CPU time per frame (mean of {n})",
-                (t1 - t0) as f64 / n as f64 / 1e6
-            );
-        }
-    }
+fn cpu(c: &mut Criterion<ThreadCpu>) {
+    run(c, "cpu");
 }
 
-criterion_group!(benches, bench);
-criterion_group!(cpu, cpu_time);
-criterion_main!(benches, cpu);
+criterion_group!(wall_time, wall);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = cpu
+}
+criterion_main!(wall_time, cpu_time);

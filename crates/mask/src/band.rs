@@ -40,8 +40,7 @@ impl Rect {
                 continue;
             }
             count += n;
-            let first = row.iter().position(|v| *v > 0).unwrap_or(0);
-            let last = row.iter().rposition(|v| *v > 0).unwrap_or(0);
+            let (first, last) = first_last_nonzero(row);
             (x0, x1) = (x0.min(first), x1.max(last));
             (y0, y1) = (y0.min(y), y);
         }
@@ -76,6 +75,25 @@ impl Rect {
     pub(crate) fn cv(&self) -> CvRect {
         CvRect::new(self.x as i32, self.y as i32, self.w as i32, self.h as i32)
     }
+}
+
+/// The first and last index of a nonzero byte in `row` (which has one): a search over
+/// 32-byte blocks with an or-reduction each (which vectorises), then within the block.
+fn first_last_nonzero(row: &[u8]) -> (usize, usize) {
+    const B: usize = 32;
+    let any = |b: &[u8]| b.iter().fold(0u8, |a, v| a | v) != 0;
+    let blocks = row.len().div_ceil(B);
+    let block = |k: usize| &row[k * B..((k + 1) * B).min(row.len())];
+    let first = (0..blocks)
+        .find(|&k| any(block(k)))
+        .and_then(|k| block(k).iter().position(|v| *v > 0).map(|p| k * B + p))
+        .unwrap_or(0);
+    let last = (0..blocks)
+        .rev()
+        .find(|&k| any(block(k)))
+        .and_then(|k| block(k).iter().rposition(|v| *v > 0).map(|p| k * B + p))
+        .unwrap_or(0);
+    (first, last)
 }
 
 /// Per-frame buffers of the band stage.

@@ -1,10 +1,15 @@
 //! Registration at the paper rig's resolution (depth 512x424, RGB 1920x1080, thermal 1024x768).
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
+#[path = "support/thread_cpu.rs"]
+mod thread_cpu;
+
+use criterion::measurement::Measurement;
 use criterion::{criterion_group, criterion_main, Criterion};
 use rdh_core::image::{DepthMmImage, GrayImage, RgbImage};
 use rdh_core::{RawFrame, Rig};
 use rdh_register::{RegisterOptions, Registrar, Sampling};
+use thread_cpu::ThreadCpu;
 
 /// A wall at 3 m with a 1.5 m near block in the middle (so the z-buffer has work to do).
 fn frame(rig: &Rig) -> RawFrame {
@@ -34,9 +39,12 @@ fn frame(rig: &Rig) -> RawFrame {
     }
 }
 
-fn bench(c: &mut Criterion) {
+/// Every case at the paper rig's resolution, under `group` ("wall": wall time, "cpu": this
+/// thread's CPU time, i.e. one core however loaded the machine is).
+fn run<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let rig = Rig::paper();
     let raw = frame(&rig);
+    let mut g = c.benchmark_group(group);
     for (name, opts) in [
         ("register_512x424_bilinear", RegisterOptions::default()),
         (
@@ -49,7 +57,7 @@ fn bench(c: &mut Criterion) {
     ] {
         let mut reg = Registrar::new(&rig, &opts).unwrap();
         let mut out = reg.register(&raw).unwrap();
-        c.bench_function(name, |b| {
+        g.bench_function(name, |b| {
             b.iter(|| reg.register_into(&raw, &mut out).unwrap())
         });
     }
@@ -59,49 +67,24 @@ fn bench(c: &mut Criterion) {
     raw_no_thermal.thermal = None;
     let mut reg = Registrar::new(&wide, &RegisterOptions::default()).unwrap();
     let mut out = reg.register(&raw_no_thermal).unwrap();
-    c.bench_function("register_512x424_rgb_only", |b| {
+    g.bench_function("register_512x424_rgb_only", |b| {
         b.iter(|| reg.register_into(&raw_no_thermal, &mut out).unwrap())
     });
+    g.finish();
 }
 
-/// Nanoseconds this thread has spent on a CPU (`/proc/thread-self/schedstat`), so the numbers
-/// printed below mean something on a shared, loaded machine where wall time does not.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
+fn wall(c: &mut Criterion) {
+    run(c, "wall");
 }
 
-/// CPU time per frame (not wall time): printed after the criterion runs.
-fn cpu_time(_c: &mut Criterion) {
-    let rig = Rig::paper();
-    let raw = frame(&rig);
-    for (name, opts) in [
-        ("register_512x424_bilinear", RegisterOptions::default()),
-        (
-            "register_512x424_nearest_thermal",
-            RegisterOptions {
-                thermal_sampling: Sampling::Nearest,
-                ..RegisterOptions::default()
-            },
-        ),
-    ] {
-        let mut reg = Registrar::new(&rig, &opts).unwrap();
-        let mut out = reg.register(&raw).unwrap();
-        let n = 200;
-        if let Some(t0) = thread_cpu_ns() {
-            for _ in 0..n {
-                reg.register_into(&raw, &mut out).unwrap();
-            }
-            if let Some(t1) = thread_cpu_ns() {
-                println!(
-                    "{name}: {:.2} ms CPU time per frame (mean of {n})",
-                    (t1 - t0) as f64 / n as f64 / 1e6
-                );
-            }
-        }
-    }
+fn cpu(c: &mut Criterion<ThreadCpu>) {
+    run(c, "cpu");
 }
 
-criterion_group!(benches, bench);
-criterion_group!(cpu, cpu_time);
-criterion_main!(benches, cpu);
+criterion_group!(wall_time, wall);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = cpu
+}
+criterion_main!(wall_time, cpu_time);
