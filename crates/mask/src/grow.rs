@@ -72,14 +72,9 @@ pub(crate) fn components(
         });
     };
     let opened = mat_ref(&sc.opened, roi.w, roi.h)?;
-    let count = imgproc::connected_components_with_stats(
-        &opened.roi(bx.cv())?,
-        &mut sc.labels,
-        &mut sc.stats,
-        &mut sc.centroids,
-        8,
-        CV_32S,
-    )?;
+    // Labels only: the areas are counted below, which is cheaper than OpenCV's statistics
+    // (bounding boxes and centroids the mask does not use).
+    let count = imgproc::connected_components(&opened.roi(bx.cv())?, &mut sc.labels, 8, CV_32S)?;
     if !sc.labels.is_continuous() {
         return Err(MaskError::Settings(
             "internal: non-continuous labels".into(),
@@ -92,14 +87,19 @@ pub(crate) fn components(
         ..bx
     };
     let labels: &[i32] = sc.labels.data_typed::<i32>()?;
-    // Map OpenCV labels to kept component ids (>= 1), or 0.
+    // Areas per label, then OpenCV labels mapped to kept component ids (>= 1), or 0.
+    let mut area_of = vec![0usize; count.max(1) as usize];
+    for &l in labels {
+        if let Some(a) = area_of.get_mut(l as usize) {
+            *a += 1;
+        }
+    }
     let mut id_of = vec![0i32; count.max(1) as usize];
     let mut areas = Vec::new();
-    for l in 1..count {
-        let area = *sc.stats.at_2d::<i32>(l, imgproc::CC_STAT_AREA)? as usize;
+    for (l, &area) in area_of.iter().enumerate().skip(1) {
         if area >= s.min_area {
             areas.push(area);
-            id_of[l as usize] = areas.len() as i32;
+            id_of[l] = areas.len() as i32;
         }
     }
     let k = areas.len();

@@ -316,8 +316,6 @@ struct Scratch {
     /// Depths of each component's thermal pixels.
     depths: Vec<Vec<f32>>,
     labels: Mat,
-    stats: Mat,
-    centroids: Mat,
     near_mat: Mat,
     margin_mat: Mat,
 }
