@@ -36,6 +36,10 @@
 //! How SLAM treats unknown pixels is [`MaskSettings::unknown_policy`] ([`UnknownPolicy`]);
 //! [`HumanMask::exclusion`] applies it for the static/exclude cases.
 //!
+//! Steps 2–5 run on the thermally covered pixels' bounding box only, and the bilateral filter
+//! only where its output can change the band test (`band`); components, growing and the shape
+//! check work from the growing queue (`grow`). The result equals the full-frame pipeline's.
+//!
 //! Assumptions: the camera is roughly upright (the camera's y axis is used as the vertical
 //! for the growing cylinder and the height check); people are warmer than the background,
 //! and only warm objects in the band can be confused with them.

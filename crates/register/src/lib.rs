@@ -37,6 +37,14 @@
 //!
 //! Assumptions: the three images are taken at the same instant (moving people are where the
 //! depth camera saw them); depth is the distance along the depth camera's optical axis.
+//!
+//! # Implementation
+//!
+//! Built for ~3 ms per 512x424 frame on one core: per-rig tables of rotated rays and, for a
+//! target that sees only part of the depth frame, of the depths at which each depth pixel can
+//! land in it (`reach`); per frame two vectorised passes over depth rows (project and splat,
+//! then re-project the seen span, test occlusion and sample in fixed point; `target`,
+//! `sample`), compiled for SSE2, AVX2 and AVX-512 with identical results (`simd`).
 
 use nalgebra::Point2;
 use rdh_core::image::{DepthImage, GrayImage, RgbImage};
