@@ -26,3 +26,6 @@ LocalMapping.bundleAdjustment: 1
 LocalMapping.keyframeCulling: 1
 # Pixels the thermal camera does not see: static (use them) or exclude (no features).
 Mask.unknown: "static"
+# Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);
+# a relative path is relative to this file's folder.
+Vocabulary.file: "../third_party/rdhvoc_k10_l4.txt"

@@ -373,6 +373,69 @@ mod bridge {
         ms_bundle_adjustment: f64,
     }
 
+    /// Summary of a place-recognition vocabulary.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    struct VocabularyInfo {
+        /// Branching factor k.
+        branching: i32,
+        /// Depth L (levels below the root).
+        depth: i32,
+        /// Words (leaves).
+        words: usize,
+        /// Nodes, root included.
+        nodes: usize,
+        /// DBoW2 scoring type (0 = L1 norm).
+        scoring_type: i32,
+        /// DBoW2 weighting type (0 = TF-IDF).
+        weighting_type: i32,
+    }
+
+    /// One entry of a bag-of-words vector.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct BowEntry {
+        /// Word id.
+        word: u32,
+        /// Weight (the vector is L1-normalised).
+        value: f64,
+    }
+
+    /// Vocabulary training options (see `cpp/include/rdh/place/vocabulary.h`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    struct VocabularyTrainOptions {
+        /// Branching factor k, 2..=20.
+        branching: i32,
+        /// Depth L, 1..=10.
+        depth: i32,
+        /// Seed of the k-means++ initialisation.
+        seed: u64,
+        /// Assignment rounds per clustering at most.
+        max_iterations: i32,
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/place.h");
+
+        /// A place-recognition vocabulary (DBoW2-style k-majority tree of ORB descriptors).
+        type Vocabulary;
+
+        /// Load a DBoW2 text file (ORB-SLAM2's `ORBvoc.txt` format); Err names file and line.
+        fn load_vocabulary(path: &str) -> Result<UniquePtr<Vocabulary>>;
+        /// Train from concatenated 32-byte descriptors, `counts[i]` of them from image i.
+        fn train_vocabulary(
+            descriptors: &[u8],
+            counts: &[usize],
+            options: &VocabularyTrainOptions,
+        ) -> Result<UniquePtr<Vocabulary>>;
+        /// Write the DBoW2 text file to exactly this path.
+        fn save_text(self: &Vocabulary, path: &str) -> Result<()>;
+        /// Sizes and types.
+        fn info(self: &Vocabulary) -> VocabularyInfo;
+        /// L1-normalised TF-IDF bag of words of concatenated 32-byte descriptors.
+        fn bow_vector(self: &Vocabulary, descriptors: &[u8]) -> Result<Vec<BowEntry>>;
+        /// DBoW2's L1 score of two BoW vectors, in [0, 1].
+        fn bow_score(self: &Vocabulary, a: &[BowEntry], b: &[BowEntry]) -> f64;
+    }
+
     unsafe extern "C++" {
         include!("rdh/ffi/system.h");
 
@@ -391,6 +454,10 @@ mod bridge {
             mask: &[u8],
             timestamp: f64,
         ) -> Result<SlamFrameStats>;
+
+        /// Give the system its place-recognition vocabulary (before the first frame; Err
+        /// after).
+        fn set_vocabulary(self: Pin<&mut SlamSystem>, vocabulary: &Vocabulary) -> Result<()>;
 
         /// Wait for local mapping to process every queued keyframe (threaded mode); Err when
         /// it failed.
@@ -621,5 +688,11 @@ unsafe impl Send for bridge::RgbdOdometry {}
 // (threaded mode) only touches the system's own state under its private mutexes, and is joined
 // on drop. Nothing is thread-affine, so moving the handle is fine; it stays !Sync.
 unsafe impl Send for bridge::SlamSystem {}
+
+// SAFETY: the vocabulary is immutable after construction (every method is const and reads
+// only) and holds no thread-affine state, so moving or sharing it between threads is fine.
+unsafe impl Send for bridge::Vocabulary {}
+// SAFETY: see Send: only const reads of immutable data.
+unsafe impl Sync for bridge::Vocabulary {}
 
 pub(crate) use bridge::*;

@@ -21,6 +21,7 @@ mod odometry;
 mod orb;
 mod pose;
 mod system;
+mod vocabulary;
 
 pub use ba::{
     bundle_adjust, check_ba_jacobian, BaJacobianCheck, BaObservation, BaPose, BaResult, BaSettings,
@@ -37,6 +38,7 @@ pub use pose::{
 pub use system::{
     FrameStats, MappingStats, SlamSettings, SlamSystem, TrackingMethod, TrackingState,
 };
+pub use vocabulary::{BowVector, TrainOptions, Vocabulary, VocabularyInfo};
 
 use crate::ffi;
 use rdh_core::atomic::{commit_temporary, temporary_sibling};

@@ -7,6 +7,7 @@ pub mod register;
 pub mod run;
 pub mod synth;
 pub mod transform;
+pub mod vocab;
 
 use clap::{Parser, Subcommand};
 
@@ -52,6 +53,9 @@ pub enum Command {
     /// Find the people in each frame's thermal image: person / static / unknown masks in the
     /// depth frame and overlay PNGs.
     Mask(mask::MaskArgs),
+    /// Place-recognition vocabularies (DBoW2 text format, as ORB-SLAM2's ORBvoc.txt): train
+    /// one from images, or describe one.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Run the parsed command line.
@@ -64,5 +68,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Register(args) => register::run(&args, cli.quiet),
         Command::Mask(args) => mask::run(&args, cli.quiet),
         Command::Run(args) => run::run(&args, cli.quiet),
+        Command::Vocab(args) => vocab::run(&args, cli.quiet),
     }
 }

@@ -14,7 +14,7 @@ pub mod report;
 pub mod settings;
 pub mod undistort;
 
-use crate::slam::{FrameStats, MappingStats, Pinhole, SlamSystem};
+use crate::slam::{FrameStats, MappingStats, Pinhole, SlamSystem, Vocabulary};
 use anyhow::{bail, Context, Result};
 use dense::{DenseMap, DenseMapper, DenseSettings};
 use rdh_core::sequence::read_gray_png;
@@ -166,6 +166,14 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         .settings
         .slam_settings(camera, width, height, config.deterministic);
     let mut slam = SlamSystem::new(&slam_settings)?;
+    let vocabulary_file = &config.settings.vocabulary;
+    let vocabulary = Vocabulary::load(vocabulary_file).with_context(|| {
+        format!(
+            "settings key Vocabulary.file: cannot load the vocabulary {}",
+            vocabulary_file.display()
+        )
+    })?;
+    slam.set_vocabulary(&vocabulary)?;
     let mut mapper = match &config.dense {
         Some(settings) => Some(DenseMapper::new(settings.clone(), camera, width, height)?),
         None => None,

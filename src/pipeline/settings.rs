@@ -6,7 +6,7 @@
 use crate::slam::{OrbSettings, Pinhole, SlamSettings};
 use anyhow::{bail, Context, Result};
 use rdh_core::fs_yaml::Reader;
-use std::path::Path;
+use std::path::{Component, Path, PathBuf};
 
 pub use rdh_mask::UnknownPolicy;
 
@@ -19,8 +19,30 @@ pub fn unknown_policy_name(p: UnknownPolicy) -> &'static str {
     }
 }
 
+/// The vocabulary shipped in `third_party/` (the default of `Vocabulary.file`).
+pub fn default_vocabulary() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("third_party/rdhvoc_k10_l4.txt")
+}
+
+/// `a/b/../c` -> `a/c` without touching the file system (the file need not exist yet).
+fn normalise(path: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => {
+                if !out.pop() {
+                    out.push("..");
+                }
+            }
+            other => out.push(other),
+        }
+    }
+    out
+}
+
 /// Algorithm parameters that do not come from the rig.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RunSettings {
     /// ORB-SLAM2 `Camera.bf` (virtual baseline x fx, pixels x metres); 0 = 0.08 m x fx.
     pub bf: f64,
@@ -46,6 +68,9 @@ pub struct RunSettings {
     pub keyframe_culling: bool,
     /// `Mask.unknown`: how pixels outside the thermal view are used.
     pub unknown: UnknownPolicy,
+    /// `Vocabulary.file`: the place-recognition vocabulary (DBoW2 text format); in the file a
+    /// relative path is relative to the settings file's folder.
+    pub vocabulary: PathBuf,
 }
 
 impl Default for RunSettings {
@@ -63,6 +88,7 @@ impl Default for RunSettings {
             local_bundle_adjustment: true,
             keyframe_culling: true,
             unknown: UnknownPolicy::Static,
+            vocabulary: default_vocabulary(),
         }
     }
 }
@@ -120,6 +146,14 @@ impl RunSettings {
             local_bundle_adjustment: r.flag("LocalMapping.bundleAdjustment")?,
             keyframe_culling: r.flag("LocalMapping.keyframeCulling")?,
             unknown,
+            vocabulary: {
+                let v = PathBuf::from(r.text("Vocabulary.file")?);
+                if v.as_os_str().is_empty() {
+                    return Err(r.bad("Vocabulary.file", "must name a file").into());
+                }
+                let base = path.parent().unwrap_or(Path::new(""));
+                normalise(&if v.is_absolute() { v } else { base.join(v) })
+            },
         };
         let bad =
             |key: &str, m: &str| -> Result<Self> { bail!("{}: key `{key}`: {m}", path.display()) };
@@ -168,7 +202,10 @@ impl RunSettings {
              LocalMapping.bundleAdjustment: {}\n\
              LocalMapping.keyframeCulling: {}\n\
              # Pixels the thermal camera does not see: static (use them) or exclude (no features).\n\
-             Mask.unknown: \"{}\"\n",
+             Mask.unknown: \"{}\"\n\
+             # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);\n\
+             # a relative path is relative to this file's folder.\n\
+             Vocabulary.file: \"{}\"\n",
             self.bf,
             self.th_depth,
             self.fps,
@@ -186,6 +223,7 @@ impl RunSettings {
             b(self.local_bundle_adjustment),
             b(self.keyframe_culling),
             unknown_policy_name(self.unknown),
+            self.vocabulary.display(),
         )
     }
 

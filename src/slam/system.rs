@@ -9,6 +9,7 @@
 
 use super::orb::OrbSettings;
 use super::pose::{from_vector, Pinhole};
+use super::vocabulary::Vocabulary;
 use super::SlamError;
 use crate::ffi;
 use rdh_core::{StampedPose, Trajectory};
@@ -99,7 +100,8 @@ pub enum TrackingMethod {
     ReferenceKeyframe,
     /// This frame started the map.
     Initialisation,
-    /// Found again after being lost (brute force against the newest keyframes).
+    /// Found again after being lost (place recognition with the vocabulary, else the newest
+    /// keyframes).
     Relocalisation,
 }
 
@@ -219,6 +221,14 @@ impl SlamSystem {
             inner,
             settings: *settings,
         })
+    }
+
+    /// Give the system its place-recognition vocabulary: keyframes get bags of words and a
+    /// lost frame is relocalised against the keyframe database (the whole map). Without one,
+    /// relocalisation tries only the newest keyframes. Errors: called after the first frame.
+    pub fn set_vocabulary(&mut self, vocabulary: &Vocabulary) -> Result<(), SlamError> {
+        self.inner.pin_mut().set_vocabulary(vocabulary.ffi())?;
+        Ok(())
     }
 
     /// The settings it runs with.

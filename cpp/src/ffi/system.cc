@@ -2,6 +2,7 @@
 
 #include "convert.h"
 #include "rdh/ffi/guard.h"
+#include "rdh/ffi/place.h"
 #include "rdh/map/se3.h"
 #include "rdh/slam/system.h"
 #include "rdhslam/src/ffi.rs.h"
@@ -89,6 +90,10 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     out.ms_total = s.ms_total;
     return out;
   });
+}
+
+void SlamSystem::set_vocabulary(const Vocabulary& vocabulary) {
+  guarded("SlamSystem::set_vocabulary", [&] { impl_->set_vocabulary(vocabulary.shared()); });
 }
 
 void SlamSystem::finish() {

@@ -29,6 +29,8 @@ KeyFrame& Map::add_keyframe(KeyFrame keyframe) {
     keyframe.points.assign(keyframe.features.size(), kNone);
   }
   const Id id = keyframe.id;
+  // Keyframes made with a vocabulary carry a BoW vector; they become findable by place.
+  if (!keyframe.bow.empty()) database_.add(id, keyframe.bow);
   return keyframes_.emplace(id, std::move(keyframe)).first->second;
 }
 
@@ -264,6 +266,7 @@ std::vector<Id> Map::best_covisibles(Id keyframe, std::size_t n) const {
 void Map::cull_keyframe(Id keyframe) {
   KeyFrame* kf = this->keyframe(keyframe);
   if (kf == nullptr || kf->bad || keyframe == keyframes_.begin()->first) return;
+  database_.erase(keyframe);
   for (const auto& [other, w] : kf->connections) erase_connection(other, keyframe);
   kf->connections.clear();
   kf->ordered_connections.clear();

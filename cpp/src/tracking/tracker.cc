@@ -30,7 +30,6 @@ constexpr int kMinLocalInliers = 30;
 constexpr int kMaxLocalKeyframes = 80;
 constexpr double kLastFrameRadius = 7.0;
 constexpr double kLocalMapRadius = 3.0;
-constexpr std::size_t kRelocalisationCandidates = 10;
 
 }  // namespace
 
@@ -168,6 +167,7 @@ bool Tracker::initialise() {
   kf.timestamp = current_.timestamp;
   kf.cam_from_world = current_.cam_from_world;
   kf.features = current_.features;
+  add_bow(kf);
   const map::Id id = map_.add_keyframe(std::move(kf)).id;
   for (std::size_t i = 0; i < current_.features.size(); ++i) {
     if (current_.features.depth[i] <= 0) continue;
@@ -262,23 +262,6 @@ bool Tracker::track_reference_keyframe(TrackStats& stats) {
   const int inliers = optimise_pose();
   drop_outliers();
   return inliers >= kMinInitialInliers;
-}
-
-bool Tracker::relocalise(TrackStats& stats) {
-  // Without place recognition (issue 7) the candidates are the newest keyframes: a camera lost
-  // among people usually comes back to a view it recently mapped.
-  std::vector<map::Id> candidates;
-  for (auto it = map_.keyframes().rbegin();
-       it != map_.keyframes().rend() && candidates.size() < kRelocalisationCandidates; ++it) {
-    if (!it->second.bad) candidates.push_back(it->first);
-  }
-  const map::Id lost_reference = reference_;
-  for (map::Id id : candidates) {
-    reference_ = id;
-    if (track_reference_keyframe(stats)) return true;
-  }
-  reference_ = lost_reference;
-  return false;
 }
 
 void Tracker::update_local_map() {
@@ -397,6 +380,7 @@ void Tracker::create_keyframe() {
   for (map::Id& pid : kf.points) {
     if (map_.point(pid) == nullptr) pid = map::kNone;
   }
+  add_bow(kf);
   const map::Id id = map_.add_keyframe(std::move(kf)).id;
   // New points from depth: every close keypoint without a point, and at least the 100 nearest.
   std::vector<std::pair<double, std::size_t>> by_depth;

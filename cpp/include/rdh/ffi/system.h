@@ -17,6 +17,7 @@ struct SlamSettings;
 struct SlamFrameStats;
 struct SlamPose;
 struct MappingCounters;
+class Vocabulary;
 
 /// The opaque system.
 class SlamSystem {
@@ -28,6 +29,7 @@ class SlamSystem {
 
   SlamFrameStats track(rust::Slice<const std::uint8_t> gray, rust::Slice<const float> depth,
                        rust::Slice<const std::uint8_t> mask, double timestamp);
+  void set_vocabulary(const Vocabulary& vocabulary);
   void finish();
   rust::Vec<SlamPose> camera_trajectory() const;
   rust::Vec<SlamPose> keyframe_trajectory() const;

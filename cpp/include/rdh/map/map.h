@@ -10,6 +10,8 @@
 
 #include "rdh/map/features.h"
 #include "rdh/map/se3.h"
+#include "rdh/place/bow.h"
+#include "rdh/place/keyframe_database.h"
 
 #include <array>
 #include <cstddef>
@@ -44,6 +46,9 @@ struct KeyFrame {
   Id parent = kNone;
   std::set<Id> children;
   bool bad = false;
+  /// Bag of words and direct index (empty when the system runs without a vocabulary).
+  place::BowVector bow;
+  place::FeatureVector bow_features;
   /// T_c_p frozen when the keyframe was culled.
   Isometry cam_from_parent = Isometry::Identity();
   /// Markers so local-map and BA passes visit each keyframe once.
@@ -130,6 +135,9 @@ class Map {
   const std::map<Id, KeyFrame>& keyframes() const { return keyframes_; }
   const std::map<Id, MapPoint>& points() const { return points_; }
   std::size_t good_keyframes() const;
+  /// Place recognition index of the keyframes with a BoW vector (kept in step by
+  /// add_keyframe and cull_keyframe).
+  const place::KeyframeDatabase& database() const { return database_; }
 
  private:
   void erase_connection(Id keyframe, Id other);
@@ -137,6 +145,7 @@ class Map {
 
   std::map<Id, KeyFrame> keyframes_;
   std::map<Id, MapPoint> points_;
+  place::KeyframeDatabase database_;
   Id next_keyframe_ = 0;
   Id next_point_ = 0;
 };

@@ -20,6 +20,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace rdh::slam {
@@ -38,6 +39,11 @@ class System {
   ~System();
   System(const System&) = delete;
   System& operator=(const System&) = delete;
+
+  /// The vocabulary for place recognition (relocalisation); before the first frame.
+  void set_vocabulary(std::shared_ptr<const place::Vocabulary> vocabulary) {
+    tracker_.set_vocabulary(std::move(vocabulary));
+  }
 
   /// Wait until local mapping has processed every keyframe (no-op in deterministic mode).
   void finish();

@@ -7,21 +7,25 @@
 //    keyframe, PnP RANSAC, pose optimisation) when that fails; then local-map tracking (the
 //    points of the keyframes sharing points with the frame and their neighbours, matched by
 //    projection, pose optimised again); then the keyframe decision;
-//  - LOST: reference-keyframe tracking against each of the newest keyframes (brute force + PnP
-//    RANSAC from scratch) every frame until one succeeds (relocalisation with place
-//    recognition over the whole map is issue 7).
+//  - LOST: relocalisation every frame until it succeeds: with a vocabulary, the keyframe
+//    database's candidates for the frame's bag of words (place recognition over the whole
+//    map), each tried by BoW-guided matching, PnP RANSAC, pose optimisation and a projection
+//    search for more matches (ORB-SLAM2's scheme, 50 inliers needed); without a vocabulary
+//    the newest keyframes, by brute-force matching (src/tracking/relocalisation.cc).
 // Pose optimisation is Ceres with Huber loss and chi-square rounds (rdh::optim::optimize_pose).
 // A frame's pose is stored relative to its reference keyframe, so the trajectory follows the
 // keyframes' later optimisation.
 #pragma once
 
 #include "rdh/map/map.h"
+#include "rdh/place/vocabulary.h"
 #include "rdh/slam/settings.h"
 #include "rdh/tracking/frame.h"
 
 #include <opencv2/core.hpp>
 
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <vector>
 
@@ -78,6 +82,10 @@ class Tracker {
   /// it local mapping counts as always idle (it runs synchronously).
   void set_mapping_idle(std::function<bool()> idle) { mapping_idle_ = std::move(idle); }
 
+  /// The vocabulary for keyframe BoW vectors and relocalisation; set before the first frame
+  /// (throws std::logic_error after), so every keyframe is in the database.
+  void set_vocabulary(std::shared_ptr<const place::Vocabulary> vocabulary);
+
   /// Call with the map mutex held (or in synchronous mode).
   const std::vector<FrameRecord>& records() const { return records_; }
   TrackingState state() const { return state_; }
@@ -87,6 +95,10 @@ class Tracker {
   bool track_motion_model(TrackStats& stats);
   bool track_reference_keyframe(TrackStats& stats);
   bool relocalise(TrackStats& stats);
+  bool relocalise_against(map::Id candidate, const place::FeatureVector& frame_features,
+                          TrackStats& stats);
+  /// Fill a new keyframe's BoW vector and direct index (no-op without a vocabulary).
+  void add_bow(map::KeyFrame& keyframe) const;
   bool track_local_map(TrackStats& stats);
   bool need_keyframe() const;
   void create_keyframe();
@@ -99,6 +111,7 @@ class Tracker {
   std::function<void(map::Id)> on_keyframe_;
   std::mutex* map_mutex_ = nullptr;
   std::function<bool()> mapping_idle_;
+  std::shared_ptr<const place::Vocabulary> vocabulary_;
   TrackingState state_ = TrackingState::NotInitialized;
   Frame current_;
   Frame last_;

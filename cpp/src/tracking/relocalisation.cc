@@ -1,0 +1,126 @@
+// Relocalisation of a lost frame (ORB-SLAM2's Tracking::Relocalization design, our code), and
+// the BoW vectors keyframes carry for it. Split from tracker.cc: one purpose per file.
+//
+// With a vocabulary the candidates are the keyframe database's answer for the frame's bag of
+// words, so the camera is found again wherever it is in the map; each candidate, best first:
+// BoW-guided matching (>= 15 matches), PnP RANSAC from those matches, pose optimisation
+// (>= 10 inliers), then, below 50 inliers, a projection search of the candidate's other points
+// and a second optimisation. 50 inliers accept the pose (few wrong poses get that far);
+// local-map tracking then refines it like any other frame. Without a vocabulary (library use
+// without one) the newest keyframes are tried with brute-force matching instead.
+#include "rdh/optim/pose_optimizer.h"
+#include "rdh/tracking/bow_matching.h"
+#include "rdh/tracking/projection_search.h"
+#include "rdh/tracking/rgbd_odometry.h"
+#include "rdh/tracking/tracker.h"
+
+#include <stdexcept>
+#include <utility>
+
+namespace rdh::tracking {
+namespace {
+
+constexpr std::size_t kNewestCandidates = 10;
+constexpr std::size_t kCovisiblesPerGroup = 10;
+constexpr int kMinBowMatches = 15;
+constexpr int kMinPnpInliers = 10;
+constexpr int kMinRelocalisationInliers = 50;
+constexpr float kBowRatio = 0.75F;
+constexpr double kProjectionRadius = 3.0;
+
+optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, c.cy}; }
+
+}  // namespace
+
+void Tracker::set_vocabulary(std::shared_ptr<const place::Vocabulary> vocabulary) {
+  if (next_index_ > 0) {
+    throw std::logic_error("tracker: the vocabulary must be set before the first frame");
+  }
+  vocabulary_ = std::move(vocabulary);
+}
+
+void Tracker::add_bow(map::KeyFrame& keyframe) const {
+  if (!vocabulary_) return;
+  vocabulary_->transform(keyframe.features.descriptors.data(), keyframe.features.size(),
+                         place::direct_index_level(*vocabulary_), keyframe.bow,
+                         keyframe.bow_features);
+}
+
+bool Tracker::relocalise(TrackStats& stats) {
+  std::vector<map::Id> candidates;
+  place::FeatureVector frame_features;
+  if (vocabulary_) {
+    place::BowVector bow;
+    vocabulary_->transform(current_.features.descriptors.data(), current_.features.size(),
+                           place::direct_index_level(*vocabulary_), bow, frame_features);
+    const auto found = map_.database().relocalisation_candidates(
+        bow, [this](place::KeyframeId kf) { return map_.best_covisibles(kf, kCovisiblesPerGroup); });
+    for (const auto& c : found) {
+      const map::KeyFrame* kf = map_.keyframe(c.keyframe);
+      if (kf != nullptr && !kf->bad) candidates.push_back(c.keyframe);
+    }
+  } else {
+    for (auto it = map_.keyframes().rbegin();
+         it != map_.keyframes().rend() && candidates.size() < kNewestCandidates; ++it) {
+      if (!it->second.bad) candidates.push_back(it->first);
+    }
+  }
+  for (map::Id id : candidates) {
+    if (relocalise_against(id, frame_features, stats)) {
+      reference_ = id;
+      return true;
+    }
+  }
+  current_.clear_matches();
+  return false;
+}
+
+bool Tracker::relocalise_against(map::Id candidate, const place::FeatureVector& frame_features,
+                                 TrackStats& stats) {
+  const map::KeyFrame* kf = map_.keyframe(candidate);
+  if (kf == nullptr || kf->bad) return false;
+  current_.clear_matches();
+  const int n = vocabulary_ ? match_by_bow(current_, frame_features, *kf, map_, kBowRatio, true)
+                            : match_keyframe_brute_force(current_, *kf, settings_.brute_force_ratio,
+                                                         settings_.min_distance_rejection, true);
+  stats.n_initial_matches = n;
+  if (n < kMinBowMatches) return false;
+  std::vector<cv::Point3d> object;
+  std::vector<cv::Point2d> image;
+  for (std::size_t i = 0; i < current_.points.size(); ++i) {
+    const map::MapPoint* mp = map_.point(current_.points[i]);
+    if (mp == nullptr) continue;
+    object.emplace_back(mp->position.x(), mp->position.y(), mp->position.z());
+    image.emplace_back(current_.features.keys[i].x, current_.features.keys[i].y);
+  }
+  // The candidate's own pose is the guess PnP must beat.
+  optim::PoseVector pose = map::to_pose_vector(map_.keyframe_pose(candidate));
+  const OdometrySettings pnp;
+  if (pnp_ransac(object, image, pinhole(settings_.camera), pnp, pose) <
+      static_cast<std::size_t>(kMinPnpInliers)) {
+    return false;
+  }
+  current_.cam_from_world = map::from_pose_vector(pose);
+  int inliers = optimise_pose();
+  drop_outliers();
+  if (inliers < kMinPnpInliers) return false;
+  if (inliers < kMinRelocalisationInliers) {
+    // More matches from the candidate's points by projection at the new pose; the matched
+    // ones are marked so the search skips them.
+    std::vector<map::Id> others;
+    for (map::Id pid : current_.points) {
+      if (map::MapPoint* mp = map_.point(pid)) mp->last_frame_seen = current_.index;
+    }
+    for (map::Id pid : kf->points) {
+      const map::MapPoint* mp = map_.point(pid);
+      if (mp != nullptr && mp->last_frame_seen != current_.index) others.push_back(pid);
+    }
+    const int added = match_local_points(current_, others, map_, kProjectionRadius, 0.9F);
+    if (inliers + added < kMinRelocalisationInliers) return false;
+    inliers = optimise_pose();
+    drop_outliers();
+  }
+  return inliers >= kMinRelocalisationInliers;
+}
+
+}  // namespace rdh::tracking

@@ -1,0 +1,174 @@
+//! Relocalisation end to end: a synthetic `static` sequence is re-cut into tracked frames,
+//! a stretch of blank frames (black colour, no depth: the camera sees nothing) and then a
+//! sudden jump back to a stretch of the trajectory seen much earlier. Tracking is lost in the
+//! gap; once the scene is visible again it must be relocalised against the map (place
+//! recognition with the shipped vocabulary) within 10 frames, and the recovered poses must
+//! agree with the ground truth.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use rdhslam::core::sequence::{write_depth_png, write_gray_png, write_rgb_png};
+use rdhslam::core::tum::{read_tum, write_tum};
+use rdhslam::core::{Image, StampedPose, Trajectory};
+use rdhslam::eval::{ape, AlignMode, ApeOptions};
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
+
+fn rdhslam(args: &[&str]) {
+    let out = Command::new(BIN).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "rdhslam {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// `(timestamp, absolute path)` of a sequence list.
+fn read_list(seq: &Path, name: &str) -> Vec<(f64, String)> {
+    std::fs::read_to_string(seq.join(name))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+        .map(|l| {
+            let mut f = l.split_whitespace();
+            let t: f64 = f.next().unwrap().parse().unwrap();
+            (t, seq.join(f.next().unwrap()).display().to_string())
+        })
+        .collect()
+}
+
+/// Write a sequence whose frame j shows original frame `plan[j]` (None = blank), with
+/// timestamps continuing at the original frame period; returns the new depth stamps.
+fn recut(seq: &Path, out: &Path, plan: &[Option<usize>]) -> Vec<f64> {
+    std::fs::create_dir_all(out).unwrap();
+    std::fs::copy(seq.join("calibration.yaml"), out.join("calibration.yaml")).unwrap();
+    let depth = read_list(seq, "depth.txt");
+    let dt = depth[1].0 - depth[0].0;
+    let stamps: Vec<f64> = (0..plan.len()).map(|j| depth[0].0 + j as f64 * dt).collect();
+    // Blank images of each stream's size: black colour, no depth, a cold (white) thermal view.
+    let size = |p: &str| {
+        let (w, h) = image::image_dimensions(p).unwrap();
+        (w as usize, h as usize)
+    };
+    let rgb = read_list(seq, "rgb.txt");
+    let thermal = read_list(seq, "thermal.txt");
+    let (rw, rh) = size(&rgb[0].1);
+    let (dw, dh) = size(&depth[0].1);
+    let (tw, th) = size(&thermal[0].1);
+    let blank_rgb = out.join("blank_rgb.png");
+    let blank_depth = out.join("blank_depth.png");
+    let blank_thermal = out.join("blank_thermal.png");
+    write_rgb_png(&blank_rgb, &Image::new(rw, rh, 3)).unwrap();
+    write_depth_png(&blank_depth, &Image::new(dw, dh, 1)).unwrap();
+    let mut cold = Image::new(tw, th, 1);
+    cold.data.fill(255);
+    write_gray_png(&blank_thermal, &cold).unwrap();
+    for (name, list, blank) in [
+        ("rgb.txt", &rgb, &blank_rgb),
+        ("depth.txt", &depth, &blank_depth),
+        ("thermal.txt", &thermal, &blank_thermal),
+    ] {
+        let mut text = String::new();
+        for (j, source) in plan.iter().enumerate() {
+            let (stamp, path) = match source {
+                // Keep each stream's offset to its depth frame, so association is unchanged.
+                Some(i) => (stamps[j] + list[*i].0 - depth[*i].0, list[*i].1.clone()),
+                None => (stamps[j], blank.display().to_string()),
+            };
+            writeln!(text, "{stamp:.6} {path}").unwrap();
+        }
+        std::fs::write(out.join(name), text).unwrap();
+    }
+    let gt = read_tum(&seq.join("groundtruth.txt")).unwrap();
+    let poses = plan
+        .iter()
+        .enumerate()
+        .filter_map(|(j, s)| {
+            s.map(|i| StampedPose {
+                timestamp: stamps[j],
+                world_from_cam: gt.poses[i].world_from_cam,
+            })
+        })
+        .collect();
+    write_tum(&out.join("groundtruth.txt"), &Trajectory::new(poses)).unwrap();
+    stamps
+}
+
+#[test]
+fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("static");
+    let s = seq.to_str().unwrap();
+    rdhslam(&["synth", s, "--preset", "static", "--frames", "40", "-q"]);
+    // Frames 0..=35, 6 blank frames, then frames 4..=19 again: a jump back by 31 frames.
+    const GAP: usize = 36;
+    const BACK: usize = GAP + 6;
+    let mut plan: Vec<Option<usize>> = (0..GAP).map(Some).collect();
+    plan.extend(std::iter::repeat_n(None, BACK - GAP));
+    plan.extend((4..20).map(Some));
+    let cut = dir.path().join("cut");
+    let stamps = recut(&seq, &cut, &plan);
+    let out = dir.path().join("run");
+    rdhslam(&[
+        "run",
+        cut.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--deterministic",
+        "--no-map",
+        "-q",
+    ]);
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let frames = run["per_frame"].as_array().unwrap();
+    assert_eq!(frames.len(), plan.len());
+    let state = |j: usize| frames[j]["slam"]["state"].as_str().unwrap().to_owned();
+    assert!((0..GAP).all(|j| state(j) == "Ok"), "the first stretch must be tracked");
+    assert!((GAP..BACK).all(|j| state(j) != "Ok"), "blank frames cannot be tracked");
+    let recovered = (BACK..plan.len())
+        .find(|&j| state(j) == "Ok")
+        .expect("never relocalised");
+    let method = frames[recovered]["slam"]["method"].as_str().unwrap();
+    // Everything from the recovery on stays tracked.
+    let after_ok = (recovered..plan.len()).all(|j| state(j) == "Ok");
+
+    // ATE of the whole run (SE(3)-aligned), and over the recovered frames alone.
+    let options = ApeOptions {
+        align: AlignMode::Se3,
+        ..ApeOptions::default()
+    };
+    let r = ape(
+        &read_tum(&cut.join("groundtruth.txt")).unwrap(),
+        &read_tum(&out.join("CameraTrajectory.txt")).unwrap(),
+        &options,
+    )
+    .unwrap();
+    let t_back = stamps[BACK] - 1e-6;
+    let late: Vec<f64> = r
+        .errors
+        .iter()
+        .filter(|e| e.timestamp >= t_back)
+        .map(|e| e.error)
+        .collect();
+    let late_rmse = (late.iter().map(|e| e * e).sum::<f64>() / late.len().max(1) as f64).sqrt();
+    let late_max = late.iter().cloned().fold(0.0, f64::max);
+    println!(
+        "relocalised at frame {recovered} ({} after the scene returned, method {method}), \
+         {} keyframes; ATE all {:.2} cm over {} poses, recovered part {:.2} cm RMSE / {:.2} cm \
+         max over {} poses",
+        recovered - BACK,
+        run["keyframes_in_map"],
+        r.stats.rmse * 100.0,
+        r.num_associated,
+        late_rmse * 100.0,
+        late_max * 100.0,
+        late.len()
+    );
+    assert!(recovered - BACK < 10, "recovered {} frames late", recovered - BACK);
+    assert_eq!(method, "Relocalisation");
+    assert!(after_ok, "tracking lost again after relocalising");
+    assert!(late.len() >= plan.len() - recovered, "recovered poses missing from the ATE");
+    assert!(late_rmse <= 0.015, "recovered part ATE RMSE {late_rmse} m");
+    assert!(r.stats.rmse <= 0.015, "ATE RMSE {} m", r.stats.rmse);
+}
