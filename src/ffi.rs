@@ -327,6 +327,10 @@ mod bridge {
         n_keyframes: i32,
         /// Map points.
         n_map_points: i32,
+        /// Relocalisation candidates tried (lost frames only).
+        n_place_candidates: i32,
+        /// Keyframe id that relocalised the frame, -1 when none.
+        relocalised_keyframe: i64,
         /// ORB extraction, ms.
         ms_extract: f64,
         /// Motion-model / reference-keyframe tracking, ms.

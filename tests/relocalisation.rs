@@ -46,7 +46,9 @@ fn recut(seq: &Path, out: &Path, plan: &[Option<usize>]) -> Vec<f64> {
     std::fs::copy(seq.join("calibration.yaml"), out.join("calibration.yaml")).unwrap();
     let depth = read_list(seq, "depth.txt");
     let dt = depth[1].0 - depth[0].0;
-    let stamps: Vec<f64> = (0..plan.len()).map(|j| depth[0].0 + j as f64 * dt).collect();
+    let stamps: Vec<f64> = (0..plan.len())
+        .map(|j| depth[0].0 + j as f64 * dt)
+        .collect();
     // Blank images of each stream's size: black colour, no depth, a cold (white) thermal view.
     let size = |p: &str| {
         let (w, h) = image::image_dimensions(p).unwrap();
@@ -124,12 +126,32 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     let frames = run["per_frame"].as_array().unwrap();
     assert_eq!(frames.len(), plan.len());
     let state = |j: usize| frames[j]["slam"]["state"].as_str().unwrap().to_owned();
-    assert!((0..GAP).all(|j| state(j) == "Ok"), "the first stretch must be tracked");
-    assert!((GAP..BACK).all(|j| state(j) != "Ok"), "blank frames cannot be tracked");
+    assert!(
+        (0..GAP).all(|j| state(j) == "Ok"),
+        "the first stretch must be tracked"
+    );
+    assert!(
+        (GAP..BACK).all(|j| state(j) != "Ok"),
+        "blank frames cannot be tracked"
+    );
     let recovered = (BACK..plan.len())
         .find(|&j| state(j) == "Ok")
         .expect("never relocalised");
     let method = frames[recovered]["slam"]["method"].as_str().unwrap();
+    let candidates = frames[recovered]["slam"]["n_place_candidates"]
+        .as_i64()
+        .unwrap();
+    // Keyframe ids count the keyframes in creation order: which original frame gave the pose.
+    let keyframe_frames: Vec<usize> = (0..plan.len())
+        .filter(|&j| frames[j]["slam"]["keyframe"].as_bool().unwrap())
+        .collect();
+    let kf = frames[recovered]["slam"]["relocalised_keyframe"]
+        .as_i64()
+        .unwrap();
+    let kf_source = usize::try_from(kf)
+        .ok()
+        .and_then(|k| keyframe_frames.get(k))
+        .and_then(|&j| plan[j]);
     // Everything from the recovery on stays tracked.
     let after_ok = (recovered..plan.len()).all(|j| state(j) == "Ok");
 
@@ -154,10 +176,12 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     let late_rmse = (late.iter().map(|e| e * e).sum::<f64>() / late.len().max(1) as f64).sqrt();
     let late_max = late.iter().cloned().fold(0.0, f64::max);
     println!(
-        "relocalised at frame {recovered} ({} after the scene returned, method {method}), \
-         {} keyframes; ATE all {:.2} cm over {} poses, recovered part {:.2} cm RMSE / {:.2} cm \
+        "relocalised at frame {recovered} ({} after the scene returned, method {method}, \
+         {candidates} place candidates, by keyframe {kf} = original frame {kf_source:?}; \
+         keyframes at original frames {:?}), {} keyframes; ATE all {:.2} cm over {} poses, recovered part {:.2} cm RMSE / {:.2} cm \
          max over {} poses",
         recovered - BACK,
+        keyframe_frames.iter().map(|&j| plan[j]).collect::<Vec<_>>(),
         run["keyframes_in_map"],
         r.stats.rmse * 100.0,
         r.num_associated,
@@ -165,10 +189,24 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
         late_max * 100.0,
         late.len()
     );
-    assert!(recovered - BACK < 10, "recovered {} frames late", recovered - BACK);
+    assert!(
+        recovered - BACK < 10,
+        "recovered {} frames late",
+        recovered - BACK
+    );
     assert_eq!(method, "Relocalisation");
+    assert!(candidates >= 1, "no place-recognition candidates");
+    // The jump returns to original frames 4..=19: place recognition must find a keyframe of
+    // that place (the newest keyframes are from frames 20..=35).
+    assert!(
+        kf_source.is_some_and(|i| i <= 19),
+        "relocalised by keyframe {kf} (original frame {kf_source:?}), not one of the place"
+    );
     assert!(after_ok, "tracking lost again after relocalising");
-    assert!(late.len() >= plan.len() - recovered, "recovered poses missing from the ATE");
+    assert!(
+        late.len() >= plan.len() - recovered,
+        "recovered poses missing from the ATE"
+    );
     assert!(late_rmse <= 0.015, "recovered part ATE RMSE {late_rmse} m");
     assert!(r.stats.rmse <= 0.015, "ATE RMSE {} m", r.stats.rmse);
 }

@@ -9,7 +9,8 @@ use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::tum::read_tum;
 use rdhslam::core::{Sequence, SequenceOptions, Trajectory};
 use rdhslam::eval::{ape, AlignMode, ApeOptions};
-use rdhslam::slam::{FrameStats, Pinhole, SlamSettings, SlamSystem, TrackingState};
+use rdhslam::pipeline::settings::default_vocabulary;
+use rdhslam::slam::{FrameStats, Pinhole, SlamSettings, SlamSystem, TrackingState, Vocabulary};
 
 const CAM: Pinhole = Pinhole {
     fx: 585.0,
@@ -88,4 +89,17 @@ fn bad_settings_and_buffers_are_errors() {
     let st = slam.track(&gray, &depth, None, 0.0).unwrap();
     assert_eq!(st.state, TrackingState::NotInitialized);
     assert!(slam.camera_trajectory().is_empty());
+}
+
+#[test]
+fn vocabulary_is_taken_before_the_first_frame_only() {
+    let v = Vocabulary::load(&default_vocabulary()).unwrap();
+    let mut slam = SlamSystem::new(&SlamSettings::for_camera(CAM, 640, 480)).unwrap();
+    slam.set_vocabulary(&v).unwrap();
+    let gray = vec![128u8; 640 * 480];
+    let depth = vec![0f32; 640 * 480];
+    slam.track(&gray, &depth, None, 0.0).unwrap();
+    // Keyframes made before it would be missing from the place-recognition database.
+    let e = slam.set_vocabulary(&v).unwrap_err().to_string();
+    assert!(e.contains("before the first frame"), "{e}");
 }

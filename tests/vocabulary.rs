@@ -72,7 +72,10 @@ fn hand_written_dbow2_file_loads_with_its_words_and_weights() {
     let zero = v.bow(&d(0)).unwrap();
     assert!((v.score(&two, &zero) - 0.625).abs() < 1e-12);
     assert_eq!(v.score(&zero, &v.bow(&d(0xF8)).unwrap()), 0.0);
-    assert!(v.bow(&[0u8; 31]).is_err(), "a partial descriptor is an error");
+    assert!(
+        v.bow(&[0u8; 31]).is_err(),
+        "a partial descriptor is an error"
+    );
 }
 
 #[test]
@@ -90,22 +93,45 @@ fn truncated_and_malformed_files_are_rejected_naming_file_and_line() {
     assert!(e.contains("no nodes"), "{e}");
     let e = load_err(dir.path(), "empty.txt", "");
     assert!(e.contains("empty.txt") && e.contains("line 1"), "{e}");
-    let e = load_err(dir.path(), "type.txt", &good.replacen("2 2 0 0", "2 2 3 0", 1));
+    let e = load_err(
+        dir.path(),
+        "type.txt",
+        &good.replacen("2 2 0 0", "2 2 3 0", 1),
+    );
     assert!(e.contains("line 1") && e.contains("L1"), "{e}");
-    let e = load_err(dir.path(), "k.txt", &good.replacen("2 2 0 0", "99 2 0 0", 1));
+    let e = load_err(
+        dir.path(),
+        "k.txt",
+        &good.replacen("2 2 0 0", "99 2 0 0", 1),
+    );
     assert!(e.contains("branching"), "{e}");
-    let e = load_err(dir.path(), "byte.txt", &good.replacen("1 1 0 0", "1 1 256 0", 1));
+    let e = load_err(
+        dir.path(),
+        "byte.txt",
+        &good.replacen("1 1 0 0", "1 1 256 0", 1),
+    );
     assert!(e.contains("line 4") && e.contains("256"), "{e}");
-    let e = load_err(dir.path(), "parent.txt", &good.replacen("\n2 1 255", "\n9 1 255", 1));
+    let e = load_err(
+        dir.path(),
+        "parent.txt",
+        &good.replacen("\n2 1 255", "\n9 1 255", 1),
+    );
     assert!(e.contains("line 6") && e.contains("parent"), "{e}");
-    let e = load_err(dir.path(), "weight.txt", &good.replacen(" 0.5\n", " nan\n", 1));
+    let e = load_err(
+        dir.path(),
+        "weight.txt",
+        &good.replacen(" 0.5\n", " nan\n", 1),
+    );
     assert!(e.contains("line 4") && e.contains("weight"), "{e}");
     let e = load_err(dir.path(), "text.txt", "hello world\n");
     assert!(e.contains("text.txt") && e.contains("header"), "{e}");
     let e = Vocabulary::load(&dir.path().join("missing.txt"))
         .unwrap_err()
         .to_string();
-    assert!(e.contains("missing.txt") && e.contains("cannot open"), "{e}");
+    assert!(
+        e.contains("missing.txt") && e.contains("cannot open"),
+        "{e}"
+    );
 }
 
 /// Descriptors of `n` synthetic images (random rectangles), one buffer per image.
@@ -135,7 +161,11 @@ fn training_is_deterministic_and_save_load_round_trips_identically() {
     a.save(&pa).unwrap();
     b.save(&pb).unwrap();
     let ta = std::fs::read_to_string(&pa).unwrap();
-    assert_eq!(ta, std::fs::read_to_string(&pb).unwrap(), "training not repeatable");
+    assert_eq!(
+        ta,
+        std::fs::read_to_string(&pb).unwrap(),
+        "training not repeatable"
+    );
     assert!(ta.starts_with("5 3 0 0\n"));
     let info = a.info();
     println!("trained: {info:?}");
@@ -144,14 +174,24 @@ fn training_is_deterministic_and_save_load_round_trips_identically() {
     assert_eq!(back.info(), info);
     let pc = dir.path().join("c.txt");
     back.save(&pc).unwrap();
-    assert_eq!(ta, std::fs::read_to_string(&pc).unwrap(), "save -> load -> save differs");
+    assert_eq!(
+        ta,
+        std::fs::read_to_string(&pc).unwrap(),
+        "save -> load -> save differs"
+    );
     // The loaded tree gives every image the same bag of words as the trained one.
     for d in &images {
         assert_eq!(a.bow(d).unwrap(), back.bow(d).unwrap());
     }
-    let e = Vocabulary::train(&images, &TrainOptions { branching: 1, ..options })
-        .unwrap_err()
-        .to_string();
+    let e = Vocabulary::train(
+        &images,
+        &TrainOptions {
+            branching: 1,
+            ..options
+        },
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("branching"), "{e}");
 }
 
@@ -212,4 +252,34 @@ fn seven_scenes_frames_score_their_neighbour_above_a_far_frame() {
     println!("7-Scenes: self {s_self:.4}, next frame {s_next:.4}, frame +49 {s_far:.4}");
     assert!((s_self - 1.0).abs() < 1e-9);
     assert!(s_next > s_far, "next {s_next} vs far {s_far}");
+}
+
+#[test]
+fn cli_reports_a_bad_vocabulary_with_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = write(
+        dir.path(),
+        "bad.txt",
+        &hand_file().replacen(" 0.7\n", " x\n", 1),
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rdhslam"))
+        .args(["vocab", "info", bad.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("bad.txt") && stderr.contains("line 5"),
+        "{stderr}"
+    );
+    let good = write(dir.path(), "good.txt", &hand_file());
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rdhslam"))
+        .args(["vocab", "info", good.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.contains("4 words"),
+        "{stdout}"
+    );
 }

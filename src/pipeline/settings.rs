@@ -283,6 +283,21 @@ mod tests {
     }
 
     #[test]
+    fn vocabulary_path_is_relative_to_the_settings_file() {
+        let text = RunSettings::default().to_yaml();
+        let default = format!("Vocabulary.file: \"{}\"", default_vocabulary().display());
+        assert!(text.contains(&default), "{text}");
+        let rel = text.replace(&default, "Vocabulary.file: \"../voc/my.txt\"");
+        let s = RunSettings::parse(&rel, Path::new("/data/config/s.yaml")).unwrap();
+        assert_eq!(s.vocabulary, Path::new("/data/voc/my.txt"));
+        let abs = text.replace(&default, "Vocabulary.file: \"/v/ORBvoc.txt\"");
+        let s = RunSettings::parse(&abs, Path::new("/data/config/s.yaml")).unwrap();
+        assert_eq!(s.vocabulary, Path::new("/v/ORBvoc.txt"));
+        let e = RunSettings::parse(&text.replace(&default, ""), Path::new("s.yaml")).unwrap_err();
+        assert!(format!("{e:#}").contains("Vocabulary.file"), "{e:#}");
+    }
+
+    #[test]
     fn shipped_settings_file_is_the_defaults() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/settings.yaml");
         assert_eq!(RunSettings::read(&path).unwrap(), RunSettings::default());

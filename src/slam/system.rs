@@ -128,6 +128,11 @@ pub struct FrameStats {
     pub n_keyframes: i32,
     /// Map points after the frame.
     pub n_map_points: i32,
+    /// Relocalisation candidates tried (lost frames only; from the place-recognition database
+    /// with a vocabulary, else the newest keyframes).
+    pub n_place_candidates: i32,
+    /// Keyframe id whose match gave a relocalised frame its pose, -1 otherwise.
+    pub relocalised_keyframe: i64,
     /// ORB extraction, ms.
     pub ms_extract: f64,
     /// Motion-model / reference-keyframe tracking, ms.
@@ -270,6 +275,8 @@ impl SlamSystem {
             n_inliers: s.n_inliers,
             n_keyframes: s.n_keyframes,
             n_map_points: s.n_map_points,
+            n_place_candidates: s.n_place_candidates,
+            relocalised_keyframe: s.relocalised_keyframe,
             ms_extract: s.ms_extract,
             ms_initial: s.ms_initial,
             ms_local_map: s.ms_local_map,

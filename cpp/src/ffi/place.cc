@@ -71,7 +71,8 @@ std::unique_ptr<Vocabulary> train_vocabulary(rust::Slice<const std::uint8_t> des
     for (std::size_t c : counts) {
       const std::size_t bytes = c * rdh::orb::kDescriptorBytes;
       if (bytes / rdh::orb::kDescriptorBytes != c || offset + bytes > descriptors.size()) {
-        throw std::invalid_argument("train_vocabulary: the counts need more descriptors than given");
+        throw std::invalid_argument(
+            "train_vocabulary: the counts need more descriptors than given");
       }
       images.emplace_back(descriptors.data() + offset, descriptors.data() + offset + bytes);
       offset += bytes;

@@ -82,6 +82,8 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     out.n_inliers = s.n_inliers;
     out.n_keyframes = s.n_keyframes;
     out.n_map_points = s.n_map_points;
+    out.n_place_candidates = s.n_place_candidates;
+    out.relocalised_keyframe = s.relocalised_keyframe;
     out.ms_extract = s.ms_extract;
     out.ms_initial = s.ms_initial;
     out.ms_local_map = s.ms_local_map;

@@ -62,7 +62,8 @@ int match_by_bow(Frame& current, const place::FeatureVector& frame_features,
       current.points[best_index] = keyframe.points[ik];
       current.outlier[best_index] = false;
       matched.push_back(best_index);
-      rotations.push_back(rotation_degrees(keyframe.features.keys[ik].angle, f.keys[best_index].angle));
+      rotations.push_back(
+          rotation_degrees(keyframe.features.keys[ik].angle, f.keys[best_index].angle));
     }
     ++it_kf;
     ++it_f;

@@ -54,7 +54,8 @@ bool Tracker::relocalise(TrackStats& stats) {
     vocabulary_->transform(current_.features.descriptors.data(), current_.features.size(),
                            place::direct_index_level(*vocabulary_), bow, frame_features);
     const auto found = map_.database().relocalisation_candidates(
-        bow, [this](place::KeyframeId kf) { return map_.best_covisibles(kf, kCovisiblesPerGroup); });
+        bow,
+        [this](place::KeyframeId kf) { return map_.best_covisibles(kf, kCovisiblesPerGroup); });
     for (const auto& c : found) {
       const map::KeyFrame* kf = map_.keyframe(c.keyframe);
       if (kf != nullptr && !kf->bad) candidates.push_back(c.keyframe);
@@ -65,9 +66,11 @@ bool Tracker::relocalise(TrackStats& stats) {
       if (!it->second.bad) candidates.push_back(it->first);
     }
   }
+  stats.n_place_candidates = static_cast<int>(candidates.size());
   for (map::Id id : candidates) {
     if (relocalise_against(id, frame_features, stats)) {
       reference_ = id;
+      stats.relocalised_keyframe = id;
       return true;
     }
   }

@@ -48,6 +48,11 @@ struct TrackStats {
   int n_inliers = 0;
   int n_keyframes = 0;
   int n_map_points = 0;
+  /// Relocalisation (lost frames only): candidate keyframes from the place-recognition
+  /// database (or the newest keyframes without a vocabulary), and the one that gave the pose
+  /// (-1 when none).
+  int n_place_candidates = 0;
+  long relocalised_keyframe = -1;
   /// Milliseconds per stage.
   double ms_extract = 0.0;
   double ms_initial = 0.0;
