@@ -208,5 +208,34 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
         "recovered poses missing from the ATE"
     );
     assert!(late_rmse <= 0.015, "recovered part ATE RMSE {late_rmse} m");
+
+    // A settings file naming a missing vocabulary stops the run with the key and the file.
+    let settings = dir.path().join("settings.yaml");
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/settings.yaml"))
+            .unwrap()
+            .replace("../third_party/rdhvoc_k10_l4.txt", "no_such_voc.txt");
+    std::fs::write(&settings, text).unwrap();
+    let failed = Command::new(BIN)
+        .args([
+            "run",
+            cut.to_str().unwrap(),
+            dir.path().join("x").to_str().unwrap(),
+        ])
+        .args([
+            "--settings",
+            settings.to_str().unwrap(),
+            "--max-frames",
+            "1",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert!(!failed.status.success());
+    assert!(
+        stderr.contains("Vocabulary.file") && stderr.contains("no_such_voc.txt"),
+        "{stderr}"
+    );
     assert!(r.stats.rmse <= 0.015, "ATE RMSE {} m", r.stats.rmse);
 }
