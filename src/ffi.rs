@@ -416,8 +416,35 @@ mod bridge {
         max_iterations: i32,
     }
 
+    /// One relocalisation candidate of a keyframe-database query.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct PlaceMatch {
+        /// The group's best keyframe.
+        keyframe: i64,
+        /// Its own L1 score against the query.
+        score: f64,
+        /// The score accumulated over its covisibility group.
+        group_score: f64,
+    }
+
     unsafe extern "C++" {
         include!("rdh/ffi/place.h");
+
+        /// The keyframe database alone (tests of the relocalisation query).
+        type PlaceDatabase;
+
+        /// An empty database.
+        fn new_place_database() -> UniquePtr<PlaceDatabase>;
+        /// Add or replace a keyframe's bag of words.
+        fn add(self: Pin<&mut PlaceDatabase>, keyframe: i64, bow: &[BowEntry]);
+        /// Remove a keyframe (as when local mapping culls it).
+        fn erase(self: Pin<&mut PlaceDatabase>, keyframe: i64);
+        /// The covisible keyframes of a keyframe (stands in for the map's graph).
+        fn set_covisibles(self: Pin<&mut PlaceDatabase>, keyframe: i64, covisibles: &[i64]);
+        /// Keyframes in the database.
+        fn size(self: &PlaceDatabase) -> usize;
+        /// Relocalisation candidates for a bag of words, best group first.
+        fn query(self: &PlaceDatabase, bow: &[BowEntry]) -> Vec<PlaceMatch>;
 
         /// A place-recognition vocabulary (DBoW2-style k-majority tree of ORB descriptors).
         type Vocabulary;
@@ -698,5 +725,9 @@ unsafe impl Send for bridge::SlamSystem {}
 unsafe impl Send for bridge::Vocabulary {}
 // SAFETY: see Send: only const reads of immutable data.
 unsafe impl Sync for bridge::Vocabulary {}
+
+// SAFETY: the database owns its index exclusively and holds no thread-affine state; moving it
+// between threads is fine (it stays !Sync).
+unsafe impl Send for bridge::PlaceDatabase {}
 
 pub(crate) use bridge::*;

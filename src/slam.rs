@@ -19,6 +19,7 @@
 mod ba;
 mod odometry;
 mod orb;
+mod place_database;
 mod pose;
 mod system;
 mod vocabulary;
@@ -31,6 +32,7 @@ pub use orb::{
     extract_orb, hamming, match_descriptors, DescriptorMatch, MatchOptions, OrbFeatures,
     OrbKeypoint, OrbSettings, DESCRIPTOR_BYTES,
 };
+pub use place_database::{KeyframeDatabase, PlaceCandidate};
 pub use pose::{
     check_reprojection_jacobian, optimize_pose, JacobianCheck, Pinhole, PoseEstimate,
     PoseObservation, PoseOptimSettings,

@@ -11,7 +11,7 @@ use common::{to_gray, Rng};
 use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::sequence::read_rgb;
 use rdhslam::pipeline::settings::default_vocabulary;
-use rdhslam::slam::{extract_orb, OrbSettings, TrainOptions, Vocabulary};
+use rdhslam::slam::{extract_orb, KeyframeDatabase, OrbSettings, TrainOptions, Vocabulary};
 use std::path::Path;
 
 /// A descriptor line: 32 equal bytes.
@@ -281,5 +281,60 @@ fn cli_reports_a_bad_vocabulary_with_file_and_line() {
     assert!(
         out.status.success() && stdout.contains("4 words"),
         "{stdout}"
+    );
+}
+
+#[test]
+fn keyframe_database_finds_the_place_groups_covisibles_and_forgets_erased_keyframes() {
+    let v = Vocabulary::load(&default_vocabulary()).unwrap();
+    let bow = |seed: u64, shift: usize| {
+        let f = extract_orb(
+            &rectangles(320, 240, seed, shift),
+            320,
+            240,
+            None,
+            &OrbSettings::default(),
+        )
+        .unwrap();
+        v.bow(&f.descriptors).unwrap()
+    };
+    // Twelve "keyframes" of different places; keyframe 12 sees place 5 again from 6 px away.
+    let mut db = KeyframeDatabase::new();
+    for k in 0..12 {
+        db.add(k, &bow(200 + k as u64, 0));
+    }
+    db.add(12, &bow(205, 6));
+    assert_eq!(db.len(), 13);
+    // A frame looking at place 5 from 12 px.
+    let query = bow(205, 12);
+    let found = db.query(&query);
+    println!("query of place 5: {found:?}");
+    assert!(!found.is_empty());
+    assert!(
+        found[0].keyframe == 5 || found[0].keyframe == 12,
+        "best {:?}",
+        found[0]
+    );
+    assert!(found.iter().all(|c| c.keyframe == 5 || c.keyframe == 12));
+    // Covisible keyframes pool their scores into one group led by the better of them.
+    db.set_covisibles(5, &[12]);
+    db.set_covisibles(12, &[5]);
+    let grouped = db.query(&query);
+    let (s5, s12) = (v.score(&query, &bow(205, 0)), v.score(&query, &bow(205, 6)));
+    assert_eq!(grouped.len(), 1, "{grouped:?}");
+    assert!(
+        (grouped[0].group_score - (s5 + s12)).abs() < 1e-9,
+        "{grouped:?}"
+    );
+    assert_eq!(grouped[0].keyframe, if s12 > s5 { 12 } else { 5 });
+    // Culled keyframes leave the index.
+    db.erase(5);
+    db.erase(12);
+    assert_eq!(db.len(), 11);
+    let after = db.query(&query);
+    assert!(after.iter().all(|c| c.keyframe != 5 && c.keyframe != 12));
+    assert!(
+        after.iter().all(|c| c.score < 0.5 * found[0].score),
+        "{after:?}"
     );
 }

@@ -55,6 +55,33 @@ double Vocabulary::bow_score(rust::Slice<const BowEntry> a, rust::Slice<const Bo
   return impl_->score(to_bow(a), to_bow(b));
 }
 
+void PlaceDatabase::add(std::int64_t keyframe, rust::Slice<const BowEntry> bow) {
+  db_.add(keyframe, to_bow(bow));
+}
+
+void PlaceDatabase::erase(std::int64_t keyframe) { db_.erase(keyframe); }
+
+void PlaceDatabase::set_covisibles(std::int64_t keyframe,
+                                   rust::Slice<const std::int64_t> covisibles) {
+  covisibles_[keyframe] = std::vector<long>(covisibles.begin(), covisibles.end());
+}
+
+std::size_t PlaceDatabase::size() const { return db_.size(); }
+
+rust::Vec<PlaceMatch> PlaceDatabase::query(rust::Slice<const BowEntry> bow) const {
+  const auto found = db_.relocalisation_candidates(to_bow(bow), [this](long kf) {
+    const auto it = covisibles_.find(kf);
+    return it == covisibles_.end() ? std::vector<long>{} : it->second;
+  });
+  rust::Vec<PlaceMatch> out;
+  for (const auto& c : found) out.push_back(PlaceMatch{c.keyframe, c.score, c.group_score});
+  return out;
+}
+
+std::unique_ptr<PlaceDatabase> new_place_database() {
+  return std::make_unique<PlaceDatabase>();
+}
+
 std::unique_ptr<Vocabulary> load_vocabulary(rust::Str path) {
   return guarded("load_vocabulary", [&] {
     return std::make_unique<Vocabulary>(std::make_shared<const rdh::place::Vocabulary>(

@@ -3,11 +3,14 @@
 // system given it keeps it alive on its own.
 #pragma once
 
+#include "rdh/place/keyframe_database.h"
 #include "rust/cxx.h"
 
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <memory>
+#include <vector>
 
 namespace rdh::place {
 class Vocabulary;
@@ -18,6 +21,7 @@ namespace rdh::ffi {
 struct VocabularyInfo;
 struct VocabularyTrainOptions;
 struct BowEntry;
+struct PlaceMatch;
 
 /// The opaque vocabulary.
 class Vocabulary {
@@ -33,6 +37,24 @@ class Vocabulary {
  private:
   std::shared_ptr<const rdh::place::Vocabulary> impl_;
 };
+
+/// The keyframe database on its own (for tests of the query): BoW vectors by keyframe id and a
+/// covisibility list per keyframe standing in for the map's graph.
+class PlaceDatabase {
+ public:
+  void add(std::int64_t keyframe, rust::Slice<const BowEntry> bow);
+  void erase(std::int64_t keyframe);
+  void set_covisibles(std::int64_t keyframe, rust::Slice<const std::int64_t> covisibles);
+  std::size_t size() const;
+  rust::Vec<PlaceMatch> query(rust::Slice<const BowEntry> bow) const;
+
+ private:
+  rdh::place::KeyframeDatabase db_;
+  std::map<long, std::vector<long>> covisibles_;
+};
+
+/// An empty database.
+std::unique_ptr<PlaceDatabase> new_place_database();
 
 /// Load a DBoW2 text vocabulary; throws std::runtime_error naming the file and line.
 std::unique_ptr<Vocabulary> load_vocabulary(rust::Str path);
