@@ -2,8 +2,9 @@
 //! a stretch of blank frames (black colour, no depth: the camera sees nothing) and then a
 //! sudden jump back to a stretch of the trajectory seen much earlier. Tracking is lost in the
 //! gap; once the scene is visible again it must be relocalised against the map (place
-//! recognition with the shipped vocabulary) within 10 frames, and the recovered poses must
-//! agree with the ground truth.
+//! recognition with the shipped vocabulary) within 10 frames, by a keyframe of the place
+//! returned to, and the recovered poses must agree with the ground truth; in deterministic and
+//! in threaded mode.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use rdhslam::core::sequence::{write_depth_png, write_gray_png, write_rgb_png};
@@ -15,6 +16,9 @@ use std::path::Path;
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
+/// The cut sequence: original frames 0..GAP, blank frames GAP..BACK, then a jump back.
+const GAP: usize = 36;
+const BACK: usize = GAP + 6;
 
 fn rdhslam(args: &[&str]) {
     let out = Command::new(BIN).args(args).output().unwrap();
@@ -98,29 +102,30 @@ fn recut(seq: &Path, out: &Path, plan: &[Option<usize>]) -> Vec<f64> {
     stamps
 }
 
-#[test]
-fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
-    let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("static");
-    let s = seq.to_str().unwrap();
-    rdhslam(&["synth", s, "--preset", "static", "--frames", "40", "-q"]);
-    // Frames 0..=35, 6 blank frames, then frames 4..=19 again: a jump back by 31 frames.
-    const GAP: usize = 36;
-    const BACK: usize = GAP + 6;
-    let mut plan: Vec<Option<usize>> = (0..GAP).map(Some).collect();
-    plan.extend(std::iter::repeat_n(None, BACK - GAP));
-    plan.extend((4..20).map(Some));
-    let cut = dir.path().join("cut");
-    let stamps = recut(&seq, &cut, &plan);
-    let out = dir.path().join("run");
-    rdhslam(&[
+/// Run `cut` and check the recovery after the blank stretch (`plan` as given to `recut`).
+fn check_relocalisation(
+    cut: &Path,
+    out: &Path,
+    plan: &[Option<usize>],
+    stamps: &[f64],
+    deterministic: bool,
+) {
+    let mut args = vec![
         "run",
         cut.to_str().unwrap(),
         out.to_str().unwrap(),
-        "--deterministic",
         "--no-map",
         "-q",
-    ]);
+    ];
+    if deterministic {
+        args.push("--deterministic");
+    }
+    rdhslam(&args);
+    let mode = if deterministic {
+        "deterministic"
+    } else {
+        "threaded"
+    };
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
     let frames = run["per_frame"].as_array().unwrap();
@@ -176,7 +181,7 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     let late_rmse = (late.iter().map(|e| e * e).sum::<f64>() / late.len().max(1) as f64).sqrt();
     let late_max = late.iter().cloned().fold(0.0, f64::max);
     println!(
-        "relocalised at frame {recovered} ({} after the scene returned, method {method}, \
+        "{mode}: relocalised at frame {recovered} ({} after the scene returned, method {method}, \
          {candidates} place candidates, by keyframe {kf} = original frame {kf_source:?}; \
          keyframes at original frames {:?}), {} keyframes; ATE all {:.2} cm over {} poses, recovered part {:.2} cm RMSE / {:.2} cm \
          max over {} poses",
@@ -208,6 +213,30 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
         "recovered poses missing from the ATE"
     );
     assert!(late_rmse <= 0.015, "recovered part ATE RMSE {late_rmse} m");
+    assert!(r.stats.rmse <= 0.015, "ATE RMSE {} m", r.stats.rmse);
+}
+
+#[test]
+fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("static");
+    let s = seq.to_str().unwrap();
+    rdhslam(&["synth", s, "--preset", "static", "--frames", "40", "-q"]);
+    // Frames 0..=35, 6 blank frames, then frames 4..=19 again: a jump back by 31 frames.
+    let mut plan: Vec<Option<usize>> = (0..GAP).map(Some).collect();
+    plan.extend(std::iter::repeat_n(None, BACK - GAP));
+    plan.extend((4..20).map(Some));
+    let cut = dir.path().join("cut");
+    let stamps = recut(&seq, &cut, &plan);
+    for deterministic in [true, false] {
+        check_relocalisation(
+            &cut,
+            &dir.path().join(format!("run_{deterministic}")),
+            &plan,
+            &stamps,
+            deterministic,
+        );
+    }
 
     // A settings file naming a missing vocabulary stops the run with the key and the file.
     let settings = dir.path().join("settings.yaml");
@@ -237,5 +266,4 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
         stderr.contains("Vocabulary.file") && stderr.contains("no_such_voc.txt"),
         "{stderr}"
     );
-    assert!(r.stats.rmse <= 0.015, "ATE RMSE {} m", r.stats.rmse);
 }
