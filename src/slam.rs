@@ -19,8 +19,10 @@
 mod ba;
 mod odometry;
 mod orb;
+mod place_database;
 mod pose;
 mod system;
+mod vocabulary;
 
 pub use ba::{
     bundle_adjust, check_ba_jacobian, BaJacobianCheck, BaObservation, BaPose, BaResult, BaSettings,
@@ -30,6 +32,7 @@ pub use orb::{
     extract_orb, hamming, match_descriptors, DescriptorMatch, MatchOptions, OrbFeatures,
     OrbKeypoint, OrbSettings, DESCRIPTOR_BYTES,
 };
+pub use place_database::{KeyframeDatabase, PlaceCandidate};
 pub use pose::{
     check_reprojection_jacobian, optimize_pose, JacobianCheck, Pinhole, PoseEstimate,
     PoseObservation, PoseOptimSettings,
@@ -37,6 +40,7 @@ pub use pose::{
 pub use system::{
     FrameStats, MappingStats, SlamSettings, SlamSystem, TrackingMethod, TrackingState,
 };
+pub use vocabulary::{BowVector, TrainOptions, Vocabulary, VocabularyInfo};
 
 use crate::ffi;
 use rdh_core::atomic::{commit_temporary, temporary_sibling};

@@ -121,7 +121,7 @@ fn run_one(
     let config = RunConfig {
         sequence: sequence.to_path_buf(),
         calibration: calibration.map(Path::to_path_buf),
-        settings: *settings,
+        settings: settings.clone(),
         mask,
         deterministic: true,
         max_frames: None,

@@ -8,6 +8,7 @@ pub mod register;
 pub mod run;
 pub mod synth;
 pub mod transform;
+pub mod vocab;
 
 use clap::{Parser, Subcommand};
 
@@ -57,6 +58,9 @@ pub enum Command {
     /// mask (plus an optional real sequence); prints and writes a markdown table of ATE, RPE,
     /// tracked frames, tracking time and pipeline speed.
     Bench(bench::BenchArgs),
+    /// Place-recognition vocabularies (DBoW2 text format, as ORB-SLAM2's ORBvoc.txt): train
+    /// one from images, or describe one.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Run the parsed command line.
@@ -70,5 +74,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mask(args) => mask::run(&args, cli.quiet),
         Command::Run(args) => run::run(&args, cli.quiet),
         Command::Bench(args) => bench::run(&args, cli.quiet),
+        Command::Vocab(args) => vocab::run(&args, cli.quiet),
     }
 }

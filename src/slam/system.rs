@@ -9,6 +9,7 @@
 
 use super::orb::OrbSettings;
 use super::pose::{from_vector, Pinhole};
+use super::vocabulary::Vocabulary;
 use super::SlamError;
 use crate::ffi;
 use rdh_core::{StampedPose, Trajectory};
@@ -99,7 +100,8 @@ pub enum TrackingMethod {
     ReferenceKeyframe,
     /// This frame started the map.
     Initialisation,
-    /// Found again after being lost (brute force against the newest keyframes).
+    /// Found again after being lost (place recognition with the vocabulary, else the newest
+    /// keyframes).
     Relocalisation,
 }
 
@@ -126,6 +128,11 @@ pub struct FrameStats {
     pub n_keyframes: i32,
     /// Map points after the frame.
     pub n_map_points: i32,
+    /// Relocalisation candidates tried (lost frames only; from the place-recognition database
+    /// with a vocabulary, else the newest keyframes).
+    pub n_place_candidates: i32,
+    /// Keyframe id whose match gave a relocalised frame its pose, -1 otherwise.
+    pub relocalised_keyframe: i64,
     /// ORB extraction, ms.
     pub ms_extract: f64,
     /// Motion-model / reference-keyframe tracking, ms.
@@ -221,6 +228,14 @@ impl SlamSystem {
         })
     }
 
+    /// Give the system its place-recognition vocabulary: keyframes get bags of words and a
+    /// lost frame is relocalised against the keyframe database (the whole map). Without one,
+    /// relocalisation tries only the newest keyframes. Errors: called after the first frame.
+    pub fn set_vocabulary(&mut self, vocabulary: &Vocabulary) -> Result<(), SlamError> {
+        self.inner.pin_mut().set_vocabulary(vocabulary.ffi())?;
+        Ok(())
+    }
+
     /// The settings it runs with.
     pub fn settings(&self) -> &SlamSettings {
         &self.settings
@@ -260,6 +275,8 @@ impl SlamSystem {
             n_inliers: s.n_inliers,
             n_keyframes: s.n_keyframes,
             n_map_points: s.n_map_points,
+            n_place_candidates: s.n_place_candidates,
+            relocalised_keyframe: s.relocalised_keyframe,
             ms_extract: s.ms_extract,
             ms_initial: s.ms_initial,
             ms_local_map: s.ms_local_map,

@@ -2,6 +2,7 @@
 
 #include "convert.h"
 #include "rdh/ffi/guard.h"
+#include "rdh/ffi/place.h"
 #include "rdh/map/se3.h"
 #include "rdh/slam/system.h"
 #include "rdhslam/src/ffi.rs.h"
@@ -81,6 +82,8 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     out.n_inliers = s.n_inliers;
     out.n_keyframes = s.n_keyframes;
     out.n_map_points = s.n_map_points;
+    out.n_place_candidates = s.n_place_candidates;
+    out.relocalised_keyframe = s.relocalised_keyframe;
     out.ms_extract = s.ms_extract;
     out.ms_initial = s.ms_initial;
     out.ms_local_map = s.ms_local_map;
@@ -89,6 +92,10 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     out.ms_total = s.ms_total;
     return out;
   });
+}
+
+void SlamSystem::set_vocabulary(const Vocabulary& vocabulary) {
+  guarded("SlamSystem::set_vocabulary", [&] { impl_->set_vocabulary(vocabulary.shared()); });
 }
 
 void SlamSystem::finish() {
