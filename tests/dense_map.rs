@@ -1,5 +1,6 @@
 //! The dense map end to end (`rdhslam run` on a synthetic crowded sequence): the thermal mask
-//! keeps people out of the map (the ghost metric against the true bodies in `people.jsonl`),
+//! keeps people out of the map (ghosts: map points near the true bodies in `people.jsonl` and
+//! off the true static surface),
 //! the written files are what run.json says, and OctoMap reads the `.ot`/`.bt` back.
 //!
 //! Map points are compared in the ground-truth world: the SLAM world (the first keyframe's camera)
@@ -147,51 +148,71 @@ impl Bodies {
     }
 }
 
-/// Share of the map's points (moved to the true world) within 5 cm of a body.
-fn ghost_share(bodies: &Bodies, map: &[[f32; 3]], align: &Alignment) -> f64 {
-    let near = map
-        .iter()
-        .filter(|p| {
-            let p = Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-            bodies.near(&align.transform_point(&p), 0.05)
-        })
-        .count();
-    near as f64 / map.len().max(1) as f64
+/// Points hashed into cubic cells, for "is there a point within `d`" queries (`d` <= the cell).
+struct PointGrid {
+    cell: f64,
+    cells: HashMap<(i64, i64, i64), Vec<Point3<f64>>>,
 }
 
-/// Share of the true static surface seen at the keyframes (noise-free depth without the true
-/// person pixels, 0.5–4.5 m, every 4th pixel, one sample per 1 cm cell) with a map point within
-/// 3 cm.
-fn completeness(seq: &Path, out: &Path, map: &[[f32; 3]], align: &Alignment) -> f64 {
-    const CELL: f64 = 0.03;
-    let key = |p: &Point3<f64>, s: f64| {
+impl PointGrid {
+    fn key(p: &Point3<f64>, s: f64) -> (i64, i64, i64) {
         (
             (p.x / s).floor() as i64,
             (p.y / s).floor() as i64,
             (p.z / s).floor() as i64,
         )
-    };
-    let mut grid: HashMap<(i64, i64, i64), Vec<Point3<f64>>> = HashMap::new();
-    for p in map {
-        let p = align.transform_point(&Point3::new(
-            f64::from(p[0]),
-            f64::from(p[1]),
-            f64::from(p[2]),
-        ));
-        grid.entry(key(&p, CELL)).or_default().push(p);
     }
+
+    fn new(points: impl IntoIterator<Item = Point3<f64>>, cell: f64) -> Self {
+        let mut cells: HashMap<_, Vec<_>> = HashMap::new();
+        for p in points {
+            cells.entry(Self::key(&p, cell)).or_default().push(p);
+        }
+        PointGrid { cell, cells }
+    }
+
+    fn near(&self, p: &Point3<f64>, d: f64) -> bool {
+        let (a, b, c) = Self::key(p, self.cell);
+        (-1..=1).any(|i| {
+            (-1..=1).any(|j| {
+                (-1..=1).any(|k| {
+                    self.cells
+                        .get(&(a + i, b + j, c + k))
+                        .is_some_and(|q| q.iter().any(|q| (q - p).norm() <= d))
+                })
+            })
+        })
+    }
+}
+
+/// The map's points moved to the true world.
+fn map_in_truth(map: &[[f32; 3]], align: &Alignment) -> Vec<Point3<f64>> {
+    map.iter()
+        .map(|p| {
+            align.transform_point(&Point3::new(
+                f64::from(p[0]),
+                f64::from(p[1]),
+                f64::from(p[2]),
+            ))
+        })
+        .collect()
+}
+
+/// The true static surface in the true world: noise-free depth without the true person pixels
+/// (0.5–4.5 m, every `step`th pixel and row) of the frames whose timestamp `keep` accepts, one
+/// sample per 1 cm cell.
+fn true_static_surface(seq: &Path, step: usize, keep: impl Fn(f64) -> bool) -> Vec<Point3<f64>> {
     let rig = Rig::read(&seq.join("calibration.yaml")).unwrap();
     let undistorter = Undistorter::new(&rig.depth).unwrap();
     let (w, h) = (rig.depth.width, rig.depth.height);
     let gt = read_tum(&seq.join("groundtruth.txt")).unwrap();
-    let kf = read_tum(&out.join("KeyFrameTrajectory.txt")).unwrap();
     let truth_lines = std::fs::read_to_string(seq.join("truth.txt")).unwrap();
     let mut seen = HashSet::new();
-    let (mut total, mut covered) = (0usize, 0usize);
+    let mut points = Vec::new();
     for line in truth_lines.lines().filter(|l| !l.starts_with('#')) {
         let f: Vec<&str> = line.split_whitespace().collect();
         let t: f64 = f[0].parse().unwrap();
-        if !kf.poses.iter().any(|k| (k.timestamp - t).abs() < 1e-4) {
+        if !keep(t) {
             continue;
         }
         let pose = gt
@@ -205,8 +226,8 @@ fn completeness(seq: &Path, out: &Path, map: &[[f32; 3]], align: &Alignment) -> 
         let depth: Vec<f32> = depth.data.iter().map(|&d| f32::from(d) * 1e-3).collect();
         let depth = undistorter.depth(depth).unwrap();
         let mask = undistorter.labels(mask).unwrap();
-        for v in (0..h).step_by(4) {
-            for u in (0..w).step_by(4) {
+        for v in (0..h).step_by(step) {
+            for u in (0..w).step_by(step) {
                 let i = v * w + u;
                 let z = f64::from(depth[i]);
                 if !(0.5..=4.5).contains(&z) || mask[i] != 0 {
@@ -218,24 +239,33 @@ fn completeness(seq: &Path, out: &Path, map: &[[f32; 3]], align: &Alignment) -> 
                     z,
                 );
                 let p = pose * p_in_cam;
-                if !seen.insert(key(&p, 0.01)) {
-                    continue;
+                if seen.insert(PointGrid::key(&p, 0.01)) {
+                    points.push(p);
                 }
-                total += 1;
-                let (a, b, c) = key(&p, CELL);
-                let hit = (-1..=1).any(|i| {
-                    (-1..=1).any(|j| {
-                        (-1..=1).any(|k| {
-                            grid.get(&(a + i, b + j, c + k))
-                                .is_some_and(|q| q.iter().any(|q| (q - p).norm() <= 0.03))
-                        })
-                    })
-                });
-                covered += usize::from(hit);
             }
         }
     }
-    covered as f64 / total.max(1) as f64
+    points
+}
+
+/// Ghost shares of the map (in the true world): (points within 5 cm of a body at any frame, as
+/// the issue words it; those of them also farther than 3 cm from the true static surface seen
+/// at any frame, i.e. not the floor under a walker's feet or a wall beside them).
+fn ghost_shares(bodies: &Bodies, map: &[Point3<f64>], surface: &PointGrid) -> (f64, f64) {
+    let near_body: Vec<&Point3<f64>> = map.iter().filter(|p| bodies.near(p, 0.05)).collect();
+    let off_surface = near_body.iter().filter(|p| !surface.near(p, 0.03)).count();
+    let n = map.len().max(1) as f64;
+    (near_body.len() as f64 / n, off_surface as f64 / n)
+}
+
+/// Share of the true static surface seen at the keyframes (every 4th pixel, one sample per
+/// 1 cm cell) with a map point within 3 cm.
+fn completeness(seq: &Path, out: &Path, map: &PointGrid) -> f64 {
+    let kf = read_tum(&out.join("KeyFrameTrajectory.txt")).unwrap();
+    let at_keyframe = |t: f64| kf.poses.iter().any(|k| (k.timestamp - t).abs() < 1e-4);
+    let surface = true_static_surface(seq, 4, at_keyframe);
+    let covered = surface.iter().filter(|p| map.near(p, 0.03)).count();
+    covered as f64 / surface.len().max(1) as f64
 }
 
 /// Files agree with run.json and read back; returns the PLY points.
@@ -283,10 +313,22 @@ fn check_files(out: &Path) -> Vec<[f32; 3]> {
 
 #[test]
 fn thermal_mask_keeps_people_out_of_the_dense_map() {
+    // People walking 1-2 m from the camera; the wide-thermal rig sees all of them (with the
+    // paper's narrow thermal view, people outside it are "unknown" and enter the map).
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("crowded");
     let s = seq.to_str().unwrap();
-    rdhslam(&["synth", s, "--preset", "crowded", "--frames", "60", "-q"]);
+    rdhslam(&[
+        "synth",
+        s,
+        "--preset",
+        "crowded",
+        "--rig",
+        "wide_thermal",
+        "--frames",
+        "60",
+        "-q",
+    ]);
     let masked = dir.path().join("masked");
     let plain = dir.path().join("plain");
     rdhslam(&["run", s, masked.to_str().unwrap(), "--deterministic", "-q"]);
@@ -300,22 +342,25 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
     ]);
 
     let bodies = Bodies::read(&seq, 0.05);
+    let surface = PointGrid::new(true_static_surface(&seq, 2, |_| true), 0.03);
     let mut shares = Vec::new();
     for (name, out) in [("thermal mask", &masked), ("no mask", &plain)] {
-        let map = check_files(out);
+        let ply = check_files(out);
         let align = slam_to_truth(&seq, out);
-        let ghost = ghost_share(&bodies, &map, &align);
-        let complete = completeness(&seq, out, &map, &align);
+        let map = map_in_truth(&ply, &align);
+        let (near_body, ghost) = ghost_shares(&bodies, &map, &surface);
+        let complete = completeness(&seq, out, &PointGrid::new(map.iter().copied(), 0.03));
         let j = run_json(out);
         let st = &j["dense"]["stats"];
         println!(
             "{name}: {} keyframes; points {} -> {} (statistical) -> {} (voxel); \
-             ghost {:.3}%; completeness {:.1}%; ms statistical {:.0} voxel {:.0} octomap {:.0}; \
-             files {}",
+             within 5 cm of a body {:.3}%, of them off the true static surface (ghosts) {:.3}%; \
+             completeness {:.1}%; ms statistical {:.0} voxel {:.0} octomap {:.0}; files {}",
             st["keyframes_used"],
             st["points_stitched"],
             st["points_statistical"],
             st["points_voxel"],
+            near_body * 100.0,
             ghost * 100.0,
             complete * 100.0,
             st["ms_statistical"].as_f64().unwrap(),
@@ -328,16 +373,9 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
         shares.push(ghost);
     }
     let (with_mask, without) = (shares[0], shares[1]);
-    // Issue #8 asks for <= 0.5 % with the mask and >= 10x less than without. Measured on this
-    // sequence: 15.1 % with the mask, 19.9 % without (completeness ~90 % for both). The metric
-    // as defined counts every map point within 5 cm of a body at *any* frame, so static surface
-    // touching people (floor under the feet along the walking paths, seats under sitting
-    // people, walls people lean by) counts as ghost; this is suspected, not yet verified, to
-    // dominate both numbers. Until the metric separates true static surface from ghosts, what
-    // holds (and can fail) is that the mask removes a clear share of the near-body points.
-    // TODO(#8): exclude points on the true static surface and restore the issue's thresholds.
+    assert!(with_mask <= 0.005, "ghost share {with_mask} with the mask");
     assert!(
-        with_mask < 0.9 * without,
+        without >= 10.0 * with_mask,
         "ghost share {with_mask} with the mask, {without} without"
     );
 

@@ -51,8 +51,10 @@ pub struct RunArgs {
     /// (each keyframe's points ray-cast from its camera centre, clearing free space).
     #[arg(long, value_enum, default_value = "points", value_name = "HOW")]
     pub map_insertion: MapInsertion,
-    /// Grow the person mask by N pixels before removing people from the dense map.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    /// Grow the person mask by N pixels before removing people from the dense map: the pixels
+    /// along a silhouette mix person and background depth and are often a pixel off in the
+    /// thermal registration, so without a margin they leave a thin shell of the person in the map.
+    #[arg(long, value_name = "N", default_value_t = 3)]
     pub mask_dilation: usize,
 }
 

@@ -73,7 +73,7 @@ impl Default for DenseSettings {
     fn default() -> Self {
         DenseSettings {
             stride: 2,
-            mask_dilation: 0,
+            mask_dilation: 3,
             drop_unknown: false,
             max_depth: 8.0,
             outlier_k: 50,
