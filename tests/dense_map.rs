@@ -379,6 +379,47 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
         "ghost share {with_mask} with the mask, {without} without"
     );
 
+    // `rdhslam map` rebuilds the run's map from its keyframes: with the run's parameters the
+    // same bytes, with a coarser voxel filter fewer points.
+    let rebuilt = dir.path().join("rebuilt");
+    let m = masked.to_str().unwrap();
+    rdhslam(&["map", m, "--out", rebuilt.to_str().unwrap(), "-q"]);
+    assert_eq!(
+        std::fs::read(rebuilt.join("map.ply")).unwrap(),
+        std::fs::read(masked.join("map.ply")).unwrap(),
+        "rebuilt map.ply differs from the run's"
+    );
+    let coarse = dir.path().join("coarse");
+    rdhslam(&[
+        "map",
+        m,
+        "--out",
+        coarse.to_str().unwrap(),
+        "--voxel-leaf",
+        "0.05",
+        "-q",
+    ]);
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(coarse.join("map.json")).unwrap()).unwrap();
+    let n_coarse = record["stats"]["points_voxel"].as_u64().unwrap();
+    let n_run = run_json(&masked)["dense"]["stats"]["points_voxel"]
+        .as_u64()
+        .unwrap();
+    println!("map rebuilt with a 5 cm voxel leaf: {n_coarse} points (run: {n_run})");
+    assert_eq!(record["settings"]["voxel_leaf"], 0.05);
+    assert!(
+        n_coarse > 0 && n_coarse * 4 < n_run,
+        "{n_coarse} vs {n_run}"
+    );
+    assert_eq!(read_ply(&coarse.join("map.ply")).len() as u64, n_coarse);
+    let missing = Command::new(BIN)
+        .args(["map", dir.path().join("nothing").to_str().unwrap(), "-q"])
+        .output()
+        .unwrap();
+    assert!(!missing.status.success());
+    let e = String::from_utf8_lossy(&missing.stderr);
+    assert!(e.contains("run.json"), "{e}");
+
     // Options: --no-map writes no map; ray insertion clears free space.
     let none = dir.path().join("none");
     rdhslam(&[

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod calibrate;
 pub mod eval;
+pub mod map;
 pub mod mask;
 pub mod register;
 pub mod run;
@@ -54,6 +55,9 @@ pub enum Command {
     /// Find the people in each frame's thermal image: person / static / unknown masks in the
     /// depth frame and overlay PNGs.
     Mask(mask::MaskArgs),
+    /// Rebuild the dense map of a finished run with other parameters (stride, mask margin,
+    /// filters, OctoMap resolution and insertion) from its keyframes' final poses.
+    Map(map::MapArgs),
     /// The benchmark suite: synthetic presets over several seeds with and without the thermal
     /// mask (plus an optional real sequence); prints and writes a markdown table of ATE, RPE,
     /// tracked frames, tracking time and pipeline speed.
@@ -72,6 +76,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Calibrate(args) => calibrate::run(&args, cli.quiet),
         Command::Register(args) => register::run(&args, cli.quiet),
         Command::Mask(args) => mask::run(&args, cli.quiet),
+        Command::Map(args) => map::run(&args, cli.quiet),
         Command::Run(args) => run::run(&args, cli.quiet),
         Command::Bench(args) => bench::run(&args, cli.quiet),
         Command::Vocab(args) => vocab::run(&args, cli.quiet),

@@ -10,6 +10,7 @@
 
 pub mod cloud_io;
 pub mod dense;
+pub mod rebuild;
 pub mod report;
 pub mod settings;
 pub mod undistort;
@@ -114,59 +115,16 @@ struct SlamInput {
 
 /// Run the pipeline; `progress` is called after each frame with (done, total).
 pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result<RunOutput> {
-    let calibration = config
-        .calibration
-        .clone()
-        .unwrap_or_else(|| rdh_core::calibration::calibration_path(&config.sequence));
-    let rig = Rig::read(&calibration)
-        .with_context(|| format!("reading the rig calibration {}", calibration.display()))?;
-    let needs_thermal = config.mask == MaskSource::Thermal;
-    if needs_thermal && rig.thermal.is_none() {
-        bail!(
-            "{}: the rig has no thermal camera, so there is no thermal mask; run with \
-             --no-thermal-mask",
-            calibration.display()
-        );
-    }
-    let options = SequenceOptions {
-        require_thermal: needs_thermal,
-        ..SequenceOptions::default()
-    };
-    let sequence = Sequence::open(&config.sequence, &options)
-        .with_context(|| format!("opening sequence {}", config.sequence.display()))?;
-    if sequence.is_empty() {
-        bail!("{}: no associated frames", config.sequence.display());
-    }
+    let Inputs {
+        calibration,
+        rig,
+        sequence,
+    } = open_inputs(config)?;
     let total = config
         .max_frames
         .map_or(sequence.len(), |n| n.min(sequence.len()));
-    let registrar = Registrar::new(&rig, &RegisterOptions::default())
-        .with_context(|| format!("{}: cannot register with this rig", calibration.display()))?;
-    let masker =
-        if needs_thermal {
-            let settings = MaskSettings {
-                unknown_policy: config.settings.unknown,
-                ..MaskSettings::default()
-            };
-            Some(Masker::new(&rig, &settings).with_context(|| {
-                format!("{}: cannot build the thermal mask", calibration.display())
-            })?)
-        } else {
-            None
-        };
-    let mut preparer = Preparer {
-        config,
-        sequence: &sequence,
-        registrar,
-        masker,
-        undistorter: Undistorter::new(&rig.depth)?,
-    };
-    let camera = Pinhole {
-        fx: rig.depth.fx,
-        fy: rig.depth.fy,
-        cx: rig.depth.cx,
-        cy: rig.depth.cy,
-    };
+    let mut preparer = Preparer::new(config, &sequence, &rig, &calibration)?;
+    let camera = pinhole(&rig);
     let (width, height) = (rig.depth.width, rig.depth.height);
     let slam_settings = config
         .settings
@@ -256,6 +214,54 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
     })
 }
 
+/// The rig, its file and the opened sequence of a run.
+struct Inputs {
+    calibration: PathBuf,
+    rig: Rig,
+    sequence: Sequence,
+}
+
+fn open_inputs(config: &RunConfig) -> Result<Inputs> {
+    let calibration = config
+        .calibration
+        .clone()
+        .unwrap_or_else(|| rdh_core::calibration::calibration_path(&config.sequence));
+    let rig = Rig::read(&calibration)
+        .with_context(|| format!("reading the rig calibration {}", calibration.display()))?;
+    let needs_thermal = config.mask == MaskSource::Thermal;
+    if needs_thermal && rig.thermal.is_none() {
+        bail!(
+            "{}: the rig has no thermal camera, so there is no thermal mask; run with \
+             --no-thermal-mask",
+            calibration.display()
+        );
+    }
+    let options = SequenceOptions {
+        require_thermal: needs_thermal,
+        ..SequenceOptions::default()
+    };
+    let sequence = Sequence::open(&config.sequence, &options)
+        .with_context(|| format!("opening sequence {}", config.sequence.display()))?;
+    if sequence.is_empty() {
+        bail!("{}: no associated frames", config.sequence.display());
+    }
+    Ok(Inputs {
+        calibration,
+        rig,
+        sequence,
+    })
+}
+
+/// The ideal pinhole camera the SLAM core and the dense map see.
+fn pinhole(rig: &Rig) -> Pinhole {
+    Pinhole {
+        fx: rig.depth.fx,
+        fy: rig.depth.fy,
+        cx: rig.depth.cx,
+        cy: rig.depth.cy,
+    }
+}
+
 /// Frames read and prepared ahead of tracking.
 const PREFETCH: usize = 3;
 
@@ -277,7 +283,35 @@ struct Preparer<'a> {
     undistorter: Undistorter,
 }
 
-impl Preparer<'_> {
+impl<'a> Preparer<'a> {
+    fn new(
+        config: &'a RunConfig,
+        sequence: &'a Sequence,
+        rig: &Rig,
+        calibration: &Path,
+    ) -> Result<Self> {
+        let registrar = Registrar::new(rig, &RegisterOptions::default())
+            .with_context(|| format!("{}: cannot register with this rig", calibration.display()))?;
+        let masker = if config.mask == MaskSource::Thermal {
+            let settings = MaskSettings {
+                unknown_policy: config.settings.unknown,
+                ..MaskSettings::default()
+            };
+            Some(Masker::new(rig, &settings).with_context(|| {
+                format!("{}: cannot build the thermal mask", calibration.display())
+            })?)
+        } else {
+            None
+        };
+        Ok(Preparer {
+            config,
+            sequence,
+            registrar,
+            masker,
+            undistorter: Undistorter::new(&rig.depth)?,
+        })
+    }
+
     fn prepare(&mut self, index: usize) -> Result<Prepared> {
         let mut times = PipelineTimes::default();
         let t = std::time::Instant::now();
