@@ -1,7 +1,8 @@
 //! Human mask at the paper rig's depth resolution (512x424).
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
-#[path = "support/thread_cpu.rs"]
+// One copy serves both benches (the register crate keeps it).
+#[path = "../../register/benches/support/thread_cpu.rs"]
 mod thread_cpu;
 
 use criterion::measurement::Measurement;
