@@ -160,10 +160,20 @@ fn evaluate(args: &EvalArgs, gt: &Trajectory, path: &Path) -> Result<(Trajectory
     ))
 }
 
+/// The file name with its folder (`masked/CameraTrajectory.txt`): runs name their trajectories
+/// alike, so the folder is what tells them apart in tables and legends.
 fn file_name(path: &Path) -> String {
-    path.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| path.display().to_string())
+    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return path.display().to_string();
+    };
+    match path
+        .parent()
+        .and_then(Path::file_name)
+        .map(|d| d.to_string_lossy().into_owned())
+    {
+        Some(dir) if !dir.is_empty() => format!("{dir}/{name}"),
+        _ => name,
+    }
 }
 
 /// The table `eval` prints.
