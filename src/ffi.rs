@@ -343,6 +343,12 @@ mod bridge {
         ms_mapping: f64,
         /// Whole call, ms.
         ms_total: f64,
+        /// Thread CPU time of ORB extraction, ms.
+        cpu_ms_extract: f64,
+        /// Thread CPU time of synchronous local mapping, ms.
+        cpu_ms_mapping: f64,
+        /// Thread CPU time of the whole call, ms.
+        cpu_ms_total: f64,
     }
 
     /// One pose of a trajectory.

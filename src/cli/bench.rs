@@ -64,6 +64,8 @@ struct RunFigures {
     tracked: usize,
     tracking_median_ms: f64,
     tracking_mean_ms: f64,
+    /// Thread CPU time of tracking: what the wall time would be on an idle machine.
+    tracking_cpu_median_ms: f64,
     fps: f64,
 }
 
@@ -147,6 +149,12 @@ fn run_one(
         .with_context(|| format!("RPE of {}", out.display()))?;
     let tracking: Vec<f64> = output.frames.iter().map(|f| f.slam.ms_tracking()).collect();
     let (median, mean) = report::median_mean(&tracking);
+    let cpu: Vec<f64> = output
+        .frames
+        .iter()
+        .map(|f| f.slam.cpu_ms_tracking())
+        .collect();
+    let (cpu_median, _) = report::median_mean(&cpu);
     Ok(RunFigures {
         ate_rmse_m: ate.stats.rmse,
         rpe_rmse_m: rpe.stats.rmse,
@@ -158,6 +166,7 @@ fn run_one(
             .count(),
         tracking_median_ms: median,
         tracking_mean_ms: mean,
+        tracking_cpu_median_ms: cpu_median,
         fps: output.frames.len() as f64 / wall.max(1e-9),
     })
 }
@@ -178,8 +187,8 @@ fn table(rows: &[Row]) -> String {
     let mut s = String::from(
         "| sequence | rig | seeds | frames | ATE masked [cm] | ATE unmasked [cm] | ratio | \
          RPE masked [cm/frame] | RPE unmasked [cm/frame] | tracked masked | tracked unmasked | \
-         tracking median [ms] | pipeline FPS |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         tracking median [ms] | tracking CPU median [ms] | pipeline FPS |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let m =
@@ -202,7 +211,7 @@ fn table(rows: &[Row]) -> String {
                 .map_or_else(|| "–".to_owned(), |t| format!("{t:.0}/{frames}"))
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.sequence,
             r.rig,
             r.seeds.len().max(1),
@@ -215,6 +224,7 @@ fn table(rows: &[Row]) -> String {
             tracked(&r.masked),
             tracked(&r.unmasked),
             cell(m(|f| f.tracking_median_ms, timed), 1.0, 1),
+            cell(m(|f| f.tracking_cpu_median_ms, timed), 1.0, 1),
             cell(m(|f| f.fps, timed), 1.0, 1),
         ));
     }

@@ -2,7 +2,8 @@
 //! RGB and thermal into the depth camera's frame (`rdh-register`), find the people in the thermal
 //! image (`rdh-mask`), resample onto the ideal pinhole camera ([`undistort`]), and track with the
 //! SLAM core ([`crate::slam::SlamSystem`]) using only static pixels. The frames that become
-//! keyframes also feed the dense map ([`dense`]), built from the final keyframe poses at the end.
+//! keyframes also feed the dense map ([`dense`], in its own thread: [`dense_worker`]), built from
+//! the final keyframe poses at the end.
 //! Outputs (TUM trajectories, `run.json`, the map files) are written by [`report`].
 //!
 //! With the thermal mask off (`MaskSource::None`) the same code runs with no person pixels
@@ -10,6 +11,7 @@
 
 pub mod cloud_io;
 pub mod dense;
+pub mod dense_worker;
 pub mod rebuild;
 pub mod report;
 pub mod settings;
@@ -18,6 +20,7 @@ pub mod undistort;
 use crate::slam::{FrameStats, MappingStats, Pinhole, SlamSystem, Vocabulary};
 use anyhow::{bail, Context, Result};
 use dense::{DenseMap, DenseMapper, DenseSettings};
+use dense_worker::{DenseWorker, KeyframeImages};
 use rdh_core::sequence::read_gray_png;
 use rdh_core::{Rig, Sequence, SequenceOptions, Trajectory};
 use rdh_mask::{MaskSettings, Masker};
@@ -138,12 +141,13 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         )
     })?;
     slam.set_vocabulary(&vocabulary)?;
-    let mut mapper = match &config.dense {
-        Some(settings) => Some(DenseMapper::new(settings.clone(), camera, width, height)?),
+    let mut dense_worker = match &config.dense {
+        Some(settings) => Some(DenseWorker::spawn(
+            DenseMapper::new(settings.clone(), camera, width, height)?,
+            Undistorter::new(&rig.depth)?,
+        )?),
         None => None,
     };
-    // The dense mapper resamples keyframes on the tracking side with its own tables.
-    let undistorter = Undistorter::new(&rig.depth)?;
     let mut frames = Vec::with_capacity(total);
     // Reading, registration and masking of the next frames run in their own thread while the
     // current one is tracked; frames arrive in order, so results do not depend on timing.
@@ -171,17 +175,6 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
                     frame.timestamp,
                 )
                 .with_context(|| format!("tracking frame {index}"))?;
-            if let (Some(mapper), true) = (mapper.as_mut(), stats.keyframe) {
-                mapper
-                    .capture(
-                        frame.timestamp,
-                        &frame.rdh,
-                        frame.person.as_deref(),
-                        &frame.input.depth,
-                        &undistorter,
-                    )
-                    .with_context(|| format!("dense cloud of keyframe {index}"))?;
-            }
             frames.push(FrameRecord {
                 index,
                 timestamp: frame.timestamp,
@@ -189,15 +182,26 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
                 times: frame.times,
                 slam: stats,
             });
+            if let (Some(worker), true) = (dense_worker.as_mut(), stats.keyframe) {
+                worker
+                    .capture(KeyframeImages {
+                        timestamp: frame.timestamp,
+                        rdh: frame.rdh,
+                        person: frame.person,
+                        depth: frame.input.depth,
+                    })
+                    .with_context(|| format!("dense cloud of keyframe {index}"))?;
+            }
             progress(index + 1, total);
         }
         Ok(())
     })?;
     slam.finish().context("finishing local mapping")?;
     let keyframe_trajectory = slam.keyframe_trajectory();
-    let dense = match &mapper {
-        Some(mapper) => Some(
-            mapper
+    let dense = match dense_worker {
+        Some(worker) => Some(
+            worker
+                .finish()?
                 .build(&keyframe_trajectory)
                 .context("building the dense map")?,
         ),

@@ -84,6 +84,8 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
             "tracking": stage(frames, |f| f.slam.ms_tracking()),
             "local_mapping": stage(frames, |f| f.slam.ms_mapping),
             "slam_total": stage(frames, |f| f.slam.ms_total),
+            "orb_extract_cpu": stage(frames, |f| f.slam.cpu_ms_extract),
+            "tracking_cpu": stage(frames, |f| f.slam.cpu_ms_tracking()),
         },
         "dense": output.dense.as_ref().map(|d| json!({
             "settings": d.settings,

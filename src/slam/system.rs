@@ -145,6 +145,13 @@ pub struct FrameStats {
     pub ms_mapping: f64,
     /// The whole call, ms.
     pub ms_total: f64,
+    /// CPU time of the tracking thread in ORB extraction, ms. Unlike the wall-clock times it
+    /// does not include waiting for a core, so on a loaded machine it estimates the idle time.
+    pub cpu_ms_extract: f64,
+    /// CPU time of the tracking thread in synchronous local mapping, ms.
+    pub cpu_ms_mapping: f64,
+    /// CPU time of the tracking thread for the whole call, ms.
+    pub cpu_ms_total: f64,
 }
 
 impl FrameStats {
@@ -152,6 +159,11 @@ impl FrameStats {
     /// in ORB-SLAM2 and here synchronously only for repeatability).
     pub fn ms_tracking(&self) -> f64 {
         self.ms_total - self.ms_mapping
+    }
+
+    /// CPU time of tracking proper (see [`FrameStats::ms_tracking`]).
+    pub fn cpu_ms_tracking(&self) -> f64 {
+        self.cpu_ms_total - self.cpu_ms_mapping
     }
 }
 
@@ -283,6 +295,9 @@ impl SlamSystem {
             ms_keyframe: s.ms_keyframe,
             ms_mapping: s.ms_mapping,
             ms_total: s.ms_total,
+            cpu_ms_extract: s.cpu_ms_extract,
+            cpu_ms_mapping: s.cpu_ms_mapping,
+            cpu_ms_total: s.cpu_ms_total,
         })
     }
 

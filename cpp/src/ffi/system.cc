@@ -90,6 +90,9 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     out.ms_keyframe = s.ms_keyframe;
     out.ms_mapping = s.ms_mapping;
     out.ms_total = s.ms_total;
+    out.cpu_ms_extract = s.cpu_ms_extract;
+    out.cpu_ms_mapping = s.cpu_ms_mapping;
+    out.cpu_ms_total = s.cpu_ms_total;
     return out;
   });
 }

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <map>
 #include <stdexcept>
 #include <utility>
@@ -18,6 +19,12 @@ using Clock = std::chrono::steady_clock;
 
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double thread_cpu_ms() {
+  timespec ts{};
+  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0) return 0.0;
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 
 optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, c.cy}; }
@@ -52,6 +59,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     throw std::invalid_argument("tracker: depth must be CV_32F metres of the grey size");
   }
   const auto t_start = Clock::now();
+  const double cpu_start = thread_cpu_ms();
   TrackStats stats;
   orb::Features extracted = orb::extract_orb(gray, mask, settings_.orb);
   std::vector<float> z(extracted.keypoints.size());
@@ -67,14 +75,17 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   stats.n_features = static_cast<int>(current_.features.size());
   for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
   stats.ms_extract = ms_since(t_start);
+  stats.cpu_ms_extract = thread_cpu_ms() - cpu_start;
 
   std::unique_lock<std::mutex> lock;
   if (map_mutex_ != nullptr) lock = std::unique_lock<std::mutex>(*map_mutex_);
   bool ok = false;
   if (state_ == TrackingState::NotInitialized) {
     const auto t0 = Clock::now();
+    const double cpu0 = thread_cpu_ms();
     ok = initialise();
     stats.ms_mapping = ms_since(t0);
+    stats.cpu_ms_mapping = thread_cpu_ms() - cpu0;
     if (ok) {
       stats.method = 3;
       stats.keyframe = true;
@@ -118,8 +129,10 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
         stats.keyframe = true;
         stats.ms_keyframe = ms_since(t2);
         const auto t3 = Clock::now();
+        const double cpu3 = thread_cpu_ms();
         on_keyframe_(reference_);
         stats.ms_mapping = ms_since(t3);
+        stats.cpu_ms_mapping = thread_cpu_ms() - cpu3;
       } else {
         stats.ms_keyframe = ms_since(t2);
       }
@@ -154,6 +167,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   stats.n_map_points = static_cast<int>(map_.points().size());
   if (stats.n_inliers == 0 && ok) stats.n_inliers = inliers_;
   stats.ms_total = ms_since(t_start);
+  stats.cpu_ms_total = thread_cpu_ms() - cpu_start;
   return stats;
 }
 

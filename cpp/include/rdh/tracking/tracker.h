@@ -60,6 +60,11 @@ struct TrackStats {
   double ms_keyframe = 0.0;
   double ms_mapping = 0.0;
   double ms_total = 0.0;
+  /// CPU time of the calling thread, ms: unlike the wall-clock times above it does not grow
+  /// while other processes hold the cores, so it estimates the time on an idle machine.
+  double cpu_ms_extract = 0.0;
+  double cpu_ms_mapping = 0.0;
+  double cpu_ms_total = 0.0;
 };
 
 /// A frame in the trajectory.
