@@ -5,6 +5,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace rdh::optim {
 namespace {
@@ -81,32 +82,39 @@ PoseOptimResult optimize_pose(const std::vector<PoseObservation>& obs, const Pin
   }
 
   ceres::Solver::Options options;
-  options.linear_solver_type = ceres::DENSE_QR;
+  // Six parameters: the normal equations are a 6x6 solve, far cheaper than a QR of the
+  // 3n x 6 Jacobian, and well conditioned for a pose observed by many points.
+  options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   options.max_num_iterations = s.iterations_per_round;
   options.logging_type = ceres::SILENT;
   options.minimizer_progress_to_stdout = false;
   options.num_threads = 1;
 
+  // The costs and losses are made once and shared by every round's problem (a round only
+  // changes which observations take part), so the problems must not delete them.
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs(obs.size());
+  for (std::size_t i = 0; i < obs.size(); ++i) {
+    const auto& o = obs[i];
+    costs[i].reset(is_stereo(o) ? make_stereo_cost(o.point_in_world,
+                                                   {o.pixel.x(), o.pixel.y(), o.u_right}, cam,
+                                                   s.bf, o.sigma)
+                                : make_mono_cost(o.point_in_world, o.pixel, cam, o.sigma));
+  }
+  ceres::HuberLoss stereo_loss(std::sqrt(s.chi2_stereo));
+  ceres::HuberLoss mono_loss(std::sqrt(s.chi2_mono));
+  ceres::Problem::Options problem_options;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+
   for (int round = 0; round < s.rounds; ++round) {
     const bool robust = s.robust && round < 2;
-    ceres::Problem::Options problem_options;
-    problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
     ceres::Problem problem(problem_options);
     int used = 0;
     for (std::size_t i = 0; i < obs.size(); ++i) {
       if (!result.inliers[i]) continue;
-      const auto& o = obs[i];
       ceres::LossFunction* loss = nullptr;
-      ceres::CostFunction* cost = nullptr;
-      if (is_stereo(o)) {
-        cost = make_stereo_cost(o.point_in_world, {o.pixel.x(), o.pixel.y(), o.u_right}, cam,
-                                s.bf, o.sigma);
-        if (robust) loss = new ceres::HuberLoss(std::sqrt(s.chi2_stereo));
-      } else {
-        cost = make_mono_cost(o.point_in_world, o.pixel, cam, o.sigma);
-        if (robust) loss = new ceres::HuberLoss(std::sqrt(s.chi2_mono));
-      }
-      problem.AddResidualBlock(cost, loss, pose.data());
+      if (robust) loss = is_stereo(obs[i]) ? &stereo_loss : &mono_loss;
+      problem.AddResidualBlock(costs[i].get(), loss, pose.data());
       ++used;
     }
     if (used < 3) break;  // too few inliers left: keep the last pose and classification
