@@ -705,6 +705,23 @@ mod bridge {
         /// Read a `.ot` (ColorOcTree) or `.bt` file with OctoMap and summarise it.
         fn read_octomap_info(path: &str) -> Result<OctomapInfo>;
     }
+
+    // --- Map files (issue #7): the sparse map saved and loaded (cpp/include/rdh/map/map_io.h).
+    // C++ turns the map into bytes and back; Rust reads and writes the file (atomically).
+    unsafe extern "C++" {
+        include!("rdh/ffi/system.h");
+
+        /// The map as map-file bytes, after local mapping has caught up.
+        fn save_map(self: Pin<&mut SlamSystem>) -> Result<Vec<u8>>;
+        /// Load map-file bytes before the first frame (after `set_vocabulary`); `name` names
+        /// the file in errors. Err for a foreign, truncated, corrupt or mismatching file.
+        fn load_map(
+            self: Pin<&mut SlamSystem>,
+            bytes: &[u8],
+            name: &str,
+            keep_mapping: bool,
+        ) -> Result<()>;
+    }
 }
 
 // SAFETY: the C++ builder owns its octree exclusively, holds no thread-affine state and is

@@ -17,6 +17,7 @@
 //! the final name, so an interrupted run never leaves a half-written map.
 
 mod ba;
+mod map_file;
 mod odometry;
 mod orb;
 mod place_database;

@@ -126,6 +126,7 @@ fn run_one(
         deterministic: true,
         max_frames: None,
         dense: None,
+        map_files: Default::default(),
     };
     let start = Instant::now();
     let mut output = run_pipeline(&config, |_, _| {})?;

@@ -56,6 +56,18 @@ pub struct RunArgs {
     /// thermal registration, so without a margin they leave a thin shell of the person in the map.
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub mask_dilation: usize,
+    /// Save the final sparse map (keyframes, map points, covisibility) to FILE, a versioned
+    /// binary file that --load-map reads.
+    #[arg(long, value_name = "FILE")]
+    pub save_map: Option<PathBuf>,
+    /// Start from a map saved with --save-map: tracking relocalises in it (same camera and
+    /// vocabulary required). Without --keep-mapping the map stays fixed and the tracker only
+    /// localises (no keyframes, so add --no-map).
+    #[arg(long, value_name = "FILE")]
+    pub load_map: Option<PathBuf>,
+    /// With --load-map: keep mapping (new keyframes and points) instead of only localising.
+    #[arg(long, requires = "load_map")]
+    pub keep_mapping: bool,
 }
 
 /// `--map-insertion` values.
@@ -99,6 +111,11 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
             },
             ..DenseSettings::default()
         }),
+        map_files: rdhslam::pipeline::map_files::MapFiles {
+            load: args.load_map.clone(),
+            keep_mapping: args.keep_mapping,
+            save: args.save_map.clone(),
+        },
     };
     let bar = if quiet {
         ProgressBar::hidden()

@@ -10,6 +10,7 @@
 
 pub mod cloud_io;
 pub mod dense;
+pub mod map_files;
 pub mod rebuild;
 pub mod report;
 pub mod settings;
@@ -55,6 +56,8 @@ pub struct RunConfig {
     pub max_frames: Option<usize>,
     /// The dense map's parameters; `None` = no dense map.
     pub dense: Option<DenseSettings>,
+    /// Sparse-map files: a saved map to start from, where to save the final one.
+    pub map_files: map_files::MapFiles,
 }
 
 /// Per-stage time of the Rust side of one frame, ms.
@@ -120,6 +123,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         rig,
         sequence,
     } = open_inputs(config)?;
+    config.map_files.check(config.dense.is_some())?;
     let total = config
         .max_frames
         .map_or(sequence.len(), |n| n.min(sequence.len()));
@@ -138,6 +142,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         )
     })?;
     slam.set_vocabulary(&vocabulary)?;
+    config.map_files.load_into(&mut slam)?;
     let mut mapper = match &config.dense {
         Some(settings) => Some(DenseMapper::new(settings.clone(), camera, width, height)?),
         None => None,
@@ -194,6 +199,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         Ok(())
     })?;
     slam.finish().context("finishing local mapping")?;
+    config.map_files.save_from(&mut slam)?;
     let keyframe_trajectory = slam.keyframe_trajectory();
     let dense = match &mapper {
         Some(mapper) => Some(

@@ -44,6 +44,7 @@ pub fn run_config_of(run: &Path) -> Result<RunConfig> {
         deterministic: json["deterministic"].as_bool().unwrap_or(true),
         max_frames: None,
         dense: None,
+        map_files: Default::default(),
     })
 }
 

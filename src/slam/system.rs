@@ -178,8 +178,9 @@ pub struct MappingStats {
 
 /// The SLAM core.
 pub struct SlamSystem {
-    /// Never null: set from a successful `new_slam_system`.
-    inner: cxx::UniquePtr<ffi::SlamSystem>,
+    /// Never null: set from a successful `new_slam_system`. (`pub(super)`: the map-file
+    /// methods live in `map_file.rs`.)
+    pub(super) inner: cxx::UniquePtr<ffi::SlamSystem>,
     settings: SlamSettings,
 }
 

@@ -8,6 +8,8 @@
 // and a second optimisation. 50 inliers accept the pose (few wrong poses get that far);
 // local-map tracking then refines it like any other frame. Without a vocabulary (library use
 // without one) the newest keyframes are tried with brute-force matching instead.
+// A tracker started in a loaded map (start_in_loaded_map) begins LOST and so takes this path
+// from its first frame.
 #include "rdh/optim/pose_optimizer.h"
 #include "rdh/tracking/bow_matching.h"
 #include "rdh/tracking/projection_search.h"
@@ -37,6 +39,27 @@ void Tracker::set_vocabulary(std::shared_ptr<const place::Vocabulary> vocabulary
     throw std::logic_error("tracker: the vocabulary must be set before the first frame");
   }
   vocabulary_ = std::move(vocabulary);
+}
+
+void Tracker::start_in_loaded_map(bool keep_mapping) {
+  if (next_index_ > 0) {
+    throw std::logic_error("tracker: a map can only be loaded before the first frame");
+  }
+  if (map_.good_keyframes() == 0) {
+    throw std::logic_error("tracker: the loaded map has no keyframes");
+  }
+  // LOST, not NOT_INITIALIZED: initialising would start a second map over the loaded one.
+  state_ = TrackingState::Lost;
+  localisation_only_ = !keep_mapping;
+  has_velocity_ = false;
+  for (auto it = map_.keyframes().rbegin(); it != map_.keyframes().rend(); ++it) {
+    if (!it->second.bad) {
+      reference_ = it->first;
+      break;
+    }
+  }
+  last_reference_ = reference_;
+  last_from_reference_ = map::Isometry::Identity();
 }
 
 void Tracker::add_bow(map::KeyFrame& keyframe) const {

@@ -113,7 +113,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
       velocity_ = current_.cam_from_world * last_.cam_from_world.inverse();
       has_velocity_ = true;
       const auto t2 = Clock::now();
-      if (need_keyframe()) {
+      if (!localisation_only_ && need_keyframe()) {
         create_keyframe();
         stats.keyframe = true;
         stats.ms_keyframe = ms_since(t2);

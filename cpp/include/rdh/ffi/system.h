@@ -34,6 +34,9 @@ class SlamSystem {
   rust::Vec<SlamPose> camera_trajectory() const;
   rust::Vec<SlamPose> keyframe_trajectory() const;
   MappingCounters mapping_counters() const;
+  // Map files (system_map_io.cc).
+  rust::Vec<std::uint8_t> save_map();
+  void load_map(rust::Slice<const std::uint8_t> bytes, rust::Str name, bool keep_mapping);
 
  private:
   std::unique_ptr<rdh::slam::System> impl_;

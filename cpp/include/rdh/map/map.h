@@ -139,6 +139,16 @@ class Map {
   /// add_keyframe and cull_keyframe).
   const place::KeyframeDatabase& database() const { return database_; }
 
+  // --- Map files (rdh/map/map_io.h; defined in map_io.cc) ---
+  /// The ids the next keyframe and the next point will get.
+  Id next_keyframe_id() const { return next_keyframe_; }
+  Id next_point_id() const { return next_point_; }
+  /// Fill an empty map with loaded keyframes and points: ids kept, new ids continue from
+  /// `next_keyframe` / `next_point`, covisibility order and the place-recognition index rebuilt
+  /// (from the keyframes' BoW vectors). Throws std::logic_error when the map is not empty.
+  void restore(std::map<Id, KeyFrame> keyframes, std::map<Id, MapPoint> points,
+               Id next_keyframe, Id next_point);
+
  private:
   void erase_connection(Id keyframe, Id other);
   void sort_connections(KeyFrame& kf);

@@ -15,6 +15,7 @@
 #include <opencv2/core.hpp>
 
 #include <condition_variable>
+#include <cstdint>
 #include <deque>
 #include <memory>
 #include <mutex>
@@ -57,6 +58,15 @@ class System {
   /// The keyframes still in the map, in creation order, with their optimised poses.
   std::vector<TrajectoryPose> keyframe_trajectory() const;
   mapping::MappingStats mapping_stats() const;
+
+  // --- Map files (rdh/map/map_io.h; defined in system_map_io.cc) ---
+  /// The map as map-file bytes, after local mapping has caught up.
+  std::vector<std::uint8_t> save_map();
+  /// Load map-file bytes (`name`: the file, for errors) before the first frame, after
+  /// set_vocabulary: the tracker starts LOST and relocalises in the loaded map. Without
+  /// `keep_mapping` the map stays fixed (localisation only: no keyframes).
+  void load_map(const std::uint8_t* data, std::size_t size, const std::string& name,
+                bool keep_mapping);
 
  private:
   void enqueue(map::Id keyframe);

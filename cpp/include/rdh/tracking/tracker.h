@@ -95,6 +95,15 @@ class Tracker {
   const std::vector<FrameRecord>& records() const { return records_; }
   TrackingState state() const { return state_; }
 
+  // --- Tracking in a loaded map (map files, issue #7) ---
+  /// The place-recognition vocabulary (null without one).
+  const std::shared_ptr<const place::Vocabulary>& vocabulary() const { return vocabulary_; }
+  /// Start in a map that was loaded before the first frame: the tracker begins LOST (there is
+  /// no last frame), so the first frames relocalise in the map instead of starting a new one.
+  /// With `keep_mapping` false no keyframes are made: the loaded map stays as it is and the
+  /// tracker only localises. Throws std::logic_error after the first frame or on an empty map.
+  void start_in_loaded_map(bool keep_mapping);
+
  private:
   bool initialise();
   bool track_motion_model(TrackStats& stats);
@@ -131,6 +140,8 @@ class Tracker {
   std::vector<map::Id> local_keyframes_;
   std::vector<map::Id> local_points_;
   std::vector<FrameRecord> records_;
+  /// Localisation only (a loaded map kept fixed): no keyframes.
+  bool localisation_only_ = false;
 };
 
 }  // namespace rdh::tracking
