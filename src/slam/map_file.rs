@@ -31,9 +31,7 @@ impl SlamSystem {
     pub fn load_map(&mut self, path: &Path, keep_mapping: bool) -> Result<(), SlamError> {
         let bytes = std::fs::read(path).map_err(|e| CoreError::io(path, e))?;
         let name = path.display().to_string();
-        self.inner
-            .pin_mut()
-            .load_map(&bytes, &name, keep_mapping)?;
+        self.inner.pin_mut().load_map(&bytes, &name, keep_mapping)?;
         Ok(())
     }
 }
