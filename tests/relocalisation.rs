@@ -1,10 +1,12 @@
-//! Relocalisation end to end: a synthetic `static` sequence is re-cut into tracked frames,
-//! a stretch of blank frames (black colour, no depth: the camera sees nothing) and then a
-//! sudden jump back to a stretch of the trajectory seen much earlier. Tracking is lost in the
-//! gap; once the scene is visible again it must be relocalised against the map (place
-//! recognition with the shipped vocabulary) within 10 frames, by a keyframe of the place
-//! returned to, and the recovered poses must agree with the ground truth; in deterministic and
-//! in threaded mode.
+//! Relocalisation end to end: a synthetic `static` sequence of 150 frames (at 10 fps, so the
+//! camera covers 15 s of its path and the map has many keyframes) is re-cut into the tracked
+//! frames, a stretch of blank frames (black colour, no depth: the camera sees nothing) and then
+//! a sudden jump back to a stretch of the trajectory seen 7-9 s earlier, a place the path never
+//! comes near again (its later frames are all more than 20 cm away). Tracking is
+//! lost in the gap; once the scene is visible again it must be relocalised against the map
+//! (place recognition with the shipped vocabulary) within 10 frames, by a keyframe of the place
+//! returned to (near it in the ground truth, made long before the gap), and the recovered poses
+//! must agree with the ground truth; in deterministic and in threaded mode.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use rdhslam::core::sequence::{write_depth_png, write_gray_png, write_rgb_png};
@@ -16,9 +18,18 @@ use std::path::Path;
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
-/// The cut sequence: original frames 0..GAP, blank frames GAP..BACK, then a jump back.
-const GAP: usize = 36;
+/// Frames rendered, at this rate.
+const FRAMES: usize = 150;
+const FPS: &str = "10";
+/// The cut sequence: original frames 0..GAP, blank frames GAP..BACK, then a jump back to
+/// original frames RETURN.
+const GAP: usize = FRAMES;
 const BACK: usize = GAP + 6;
+const RETURN: std::ops::Range<usize> = 56..76;
+/// The relocalising keyframe must be this near the frame it relocalises (ground truth), m.
+const PLACE_RADIUS: f64 = 0.15;
+/// ... and made from an original frame this long before the gap (not a recent keyframe).
+const LONG_AGO: usize = 60;
 
 fn rdhslam(args: &[&str]) {
     let out = Command::new(BIN).args(args).output().unwrap();
@@ -104,6 +115,7 @@ fn recut(seq: &Path, out: &Path, plan: &[Option<usize>]) -> Vec<f64> {
 
 /// Run `cut` and check the recovery after the blank stretch (`plan` as given to `recut`).
 fn check_relocalisation(
+    seq: &Path,
     cut: &Path,
     out: &Path,
     plan: &[Option<usize>],
@@ -157,6 +169,13 @@ fn check_relocalisation(
         .ok()
         .and_then(|k| keyframe_frames.get(k))
         .and_then(|&j| plan[j]);
+    // How far the relocalising keyframe's camera was from the recovered frame's (ground truth).
+    let gt = read_tum(&seq.join("groundtruth.txt")).unwrap();
+    let centre = |i: usize| gt.poses[i].world_from_cam.translation.vector;
+    let place_distance = match (kf_source, plan[recovered]) {
+        (Some(k), Some(f)) => (centre(k) - centre(f)).norm(),
+        _ => f64::INFINITY,
+    };
     // Everything from the recovery on stays tracked.
     let after_ok = (recovered..plan.len()).all(|j| state(j) == "Ok");
 
@@ -182,10 +201,11 @@ fn check_relocalisation(
     let late_max = late.iter().cloned().fold(0.0, f64::max);
     println!(
         "{mode}: relocalised at frame {recovered} ({} after the scene returned, method {method}, \
-         {candidates} place candidates, by keyframe {kf} = original frame {kf_source:?}; \
+         {candidates} place candidates, by keyframe {kf} = original frame {kf_source:?}, {:.1} cm from the recovered view; \
          keyframes at original frames {:?}), {} keyframes; ATE all {:.2} cm over {} poses, recovered part {:.2} cm RMSE / {:.2} cm \
          max over {} poses",
         recovered - BACK,
+        place_distance * 100.0,
         keyframe_frames.iter().map(|&j| plan[j]).collect::<Vec<_>>(),
         run["keyframes_in_map"],
         r.stats.rmse * 100.0,
@@ -201,11 +221,20 @@ fn check_relocalisation(
     );
     assert_eq!(method, "Relocalisation");
     assert!(candidates >= 1, "no place-recognition candidates");
-    // The jump returns to original frames 4..=19: place recognition must find a keyframe of
-    // that place (the newest keyframes are from frames 20..=35).
+    // A map of many keyframes, and place recognition found one of the place returned to: near
+    // it, and made long before the gap (the newest keyframes are elsewhere on the path).
     assert!(
-        kf_source.is_some_and(|i| i <= 19),
-        "relocalised by keyframe {kf} (original frame {kf_source:?}), not one of the place"
+        run["keyframes_in_map"].as_u64().unwrap() >= 10,
+        "too small a map: {} keyframes",
+        run["keyframes_in_map"]
+    );
+    assert!(
+        place_distance <= PLACE_RADIUS,
+        "relocalised by keyframe {kf} (original frame {kf_source:?}) {place_distance} m away"
+    );
+    assert!(
+        kf_source.is_some_and(|i| i + LONG_AGO <= GAP),
+        "relocalised by keyframe {kf} (original frame {kf_source:?}), a recent one"
     );
     assert!(after_ok, "tracking lost again after relocalising");
     assert!(
@@ -221,15 +250,19 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("static");
     let s = seq.to_str().unwrap();
-    rdhslam(&["synth", s, "--preset", "static", "--frames", "40", "-q"]);
-    // Frames 0..=35, 6 blank frames, then frames 4..=19 again: a jump back by 31 frames.
+    let n = FRAMES.to_string();
+    rdhslam(&[
+        "synth", s, "--preset", "static", "--frames", &n, "--fps", FPS, "-q",
+    ]);
+    // Every frame, 6 blank frames, then original frames 56..76 again: a jump back by 7-9 s.
     let mut plan: Vec<Option<usize>> = (0..GAP).map(Some).collect();
     plan.extend(std::iter::repeat_n(None, BACK - GAP));
-    plan.extend((4..20).map(Some));
+    plan.extend(RETURN.map(Some));
     let cut = dir.path().join("cut");
     let stamps = recut(&seq, &cut, &plan);
     for deterministic in [true, false] {
         check_relocalisation(
+            &seq,
             &cut,
             &dir.path().join(format!("run_{deterministic}")),
             &plan,
