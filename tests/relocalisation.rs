@@ -26,8 +26,10 @@ const FPS: &str = "10";
 const GAP: usize = FRAMES;
 const BACK: usize = GAP + 6;
 const RETURN: std::ops::Range<usize> = 56..76;
-/// The relocalising keyframe must be this near the frame it relocalises (ground truth), m.
-const PLACE_RADIUS: f64 = 0.15;
+/// The relocalising keyframe must be this near the frame it relocalises (ground truth), m:
+/// the keyframes of frames 43 and 66 are 8-21 cm from the first frame back, every later
+/// keyframe (frames 106 on) is more than 34 cm from all of RETURN.
+const PLACE_RADIUS: f64 = 0.25;
 /// ... and made from an original frame this long before the gap (not a recent keyframe).
 const LONG_AGO: usize = 60;
 
