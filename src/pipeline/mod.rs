@@ -12,6 +12,7 @@
 pub mod cloud_io;
 pub mod dense;
 pub mod dense_worker;
+pub mod map_files;
 pub mod rebuild;
 pub mod report;
 pub mod settings;
@@ -58,6 +59,8 @@ pub struct RunConfig {
     pub max_frames: Option<usize>,
     /// The dense map's parameters; `None` = no dense map.
     pub dense: Option<DenseSettings>,
+    /// Sparse-map files: a saved map to start from, where to save the final one.
+    pub map_files: map_files::MapFiles,
 }
 
 /// Per-stage time of the Rust side of one frame, ms.
@@ -123,6 +126,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         rig,
         sequence,
     } = open_inputs(config)?;
+    config.map_files.check(config.dense.is_some())?;
     let total = config
         .max_frames
         .map_or(sequence.len(), |n| n.min(sequence.len()));
@@ -141,6 +145,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         )
     })?;
     slam.set_vocabulary(&vocabulary)?;
+    config.map_files.load_into(&mut slam)?;
     let mut dense_worker = match &config.dense {
         Some(settings) => Some(DenseWorker::spawn(
             DenseMapper::new(settings.clone(), camera, width, height)?,
@@ -197,6 +202,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         Ok(())
     })?;
     slam.finish().context("finishing local mapping")?;
+    config.map_files.save_from(&mut slam)?;
     let keyframe_trajectory = slam.keyframe_trajectory();
     let dense = match dense_worker {
         Some(worker) => Some(
