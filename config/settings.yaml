@@ -29,3 +29,6 @@ Mask.unknown: "static"
 # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);
 # a relative path is relative to this file's folder.
 Vocabulary.file: "../third_party/rdhvoc_k10_l4.txt"
+# Loop closing (0/1), and the global bundle adjustment after each loop (0/1).
+LoopClosing.enabled: 1
+LoopClosing.globalBundleAdjustment: 1

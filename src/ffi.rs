@@ -705,6 +705,131 @@ mod bridge {
         /// Read a `.ot` (ColorOcTree) or `.bt` file with OctoMap and summarise it.
         fn read_octomap_info(path: &str) -> Result<OctomapInfo>;
     }
+
+    // ---- Loop closing (issue #7): settings, events, counters and checks of its parts. ----
+
+    /// Loop closing settings (see `cpp/include/rdh/loop/loop_closing.h`).
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct LoopClosingSettings {
+        /// Loop closing on.
+        enabled: bool,
+        /// Global bundle adjustment after each loop.
+        global_bundle_adjustment: bool,
+        /// Consecutive keyframes that must recognise the place.
+        min_consistency: i32,
+        /// Keyframes between two loops.
+        min_keyframes_between: i32,
+        /// BoW matches needed to try a candidate.
+        min_bow_matches: i32,
+        /// Inliers of the refined loop pose needed to accept it.
+        min_inliers: i32,
+    }
+
+    /// One closed loop.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct LoopEventInfo {
+        /// Tracked-frame index of the detecting keyframe.
+        frame_index: i64,
+        /// Its timestamp, seconds.
+        timestamp: f64,
+        /// Its keyframe id.
+        keyframe: i64,
+        /// The keyframe it matched on the other side of the loop.
+        loop_keyframe: i64,
+        /// That keyframe's tracked-frame index.
+        loop_frame_index: i64,
+        /// BoW-guided matches.
+        bow_matches: i32,
+        /// 3D-3D RANSAC inliers.
+        ransac_inliers: i32,
+        /// Inliers of the refined pose.
+        inliers: i32,
+        /// How far the keyframe moved, metres (camera centre).
+        correction_m: f64,
+        /// Its rotation correction, degrees.
+        correction_deg: f64,
+        /// Duplicated points fused.
+        points_fused: i32,
+        /// New covisibility edges across the loop.
+        loop_edges: i32,
+        /// Keyframes in the pose graph.
+        graph_keyframes: i32,
+        /// Edges of the pose graph.
+        graph_edges: i32,
+        /// Global BA finished and was applied.
+        global_ba_done: bool,
+        /// Correction and pose graph, ms.
+        ms_correction: f64,
+        /// Global BA, ms.
+        ms_global_ba: f64,
+    }
+
+    /// Counters of loop closing.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct LoopCounters {
+        /// Keyframes checked for a loop.
+        keyframes_checked: i64,
+        /// Consistent candidates found.
+        consistent_candidates: i64,
+        /// Candidates rejected by the geometric check.
+        transform_rejected: i64,
+        /// Loops closed.
+        loops_closed: i64,
+        /// Global bundle adjustments applied.
+        global_bas: i64,
+        /// Global bundle adjustments interrupted by a new loop.
+        global_bas_interrupted: i64,
+    }
+
+    /// Derivative check of the pose-graph edge cost.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct PoseGraphJacobianCheck {
+        /// The first pose block.
+        pose_i: JacobianCheck,
+        /// The second pose block.
+        pose_j: JacobianCheck,
+    }
+
+    /// Result of the loop-transform RANSAC.
+    #[derive(Clone, Debug, PartialEq)]
+    struct RigidFitResult {
+        /// Enough inliers.
+        found: bool,
+        /// T_c_w found.
+        cam_from_world: PoseVector,
+        /// Inliers.
+        n_inliers: usize,
+        /// One flag per pair.
+        inliers: Vec<bool>,
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/loop.h");
+
+        /// Configure loop closing before the first frame; Err for bad values or after.
+        fn configure_loop_closing(
+            system: Pin<&mut SlamSystem>,
+            settings: &LoopClosingSettings,
+        ) -> Result<()>;
+        /// Loops closed so far.
+        fn loop_events(system: &SlamSystem) -> Vec<LoopEventInfo>;
+        /// Loop closing counters.
+        fn loop_counters(system: &SlamSystem) -> LoopCounters;
+        /// AutoDiff against central differences for the pose-graph edge cost.
+        fn check_pose_graph_jacobian(
+            pose_i: &PoseVector,
+            pose_j: &PoseVector,
+            measured_i_from_j: &PoseVector,
+            weight: f64,
+        ) -> Result<PoseGraphJacobianCheck>;
+        /// SE(3) RANSAC of the loop transform (camera points, their world matches).
+        fn fit_loop_transform(
+            in_camera: &[Vec3],
+            in_world: &[Vec3],
+            camera: &PinholeParams,
+            bf: f64,
+        ) -> Result<RigidFitResult>;
+    }
 }
 
 // SAFETY: the C++ builder owns its octree exclusively, holds no thread-affine state and is

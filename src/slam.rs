@@ -40,6 +40,11 @@ pub use pose::{
 pub use system::{
     FrameStats, MappingStats, SlamSettings, SlamSystem, TrackingMethod, TrackingState,
 };
+// Loop closing (issue #7).
+pub use system::{
+    check_pose_graph_jacobian, fit_loop_transform, LoopClosingSettings, LoopCounters, LoopEvent,
+    LoopTransform, PoseGraphJacobianCheck,
+};
 pub use vocabulary::{BowVector, TrainOptions, Vocabulary, VocabularyInfo};
 
 use crate::ffi;

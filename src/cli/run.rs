@@ -41,6 +41,10 @@ pub struct RunArgs {
     /// mapping runs in its own thread beside tracking (ORB-SLAM2's arrangement).
     #[arg(long)]
     pub deterministic: bool,
+    /// Switch loop closing off (overrides the settings key `LoopClosing.enabled`): tracking and
+    /// local mapping only, so the drift around a loop stays in the trajectory.
+    #[arg(long)]
+    pub no_loop_closing: bool,
     /// Use only the first N frames.
     #[arg(long, value_name = "N")]
     pub max_frames: Option<usize>,
@@ -69,10 +73,13 @@ pub enum MapInsertion {
 
 /// Run the subcommand.
 pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
-    let settings = match &args.settings {
+    let mut settings = match &args.settings {
         Some(path) => RunSettings::read(path)?,
         None => RunSettings::default(),
     };
+    if args.no_loop_closing {
+        settings.loop_closing = false;
+    }
     if let Some(path) = &args.write_settings {
         rdhslam::core::atomic::write_atomic(path, settings.to_yaml().as_bytes())
             .with_context(|| format!("writing settings to {}", path.display()))?;

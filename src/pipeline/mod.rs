@@ -16,6 +16,7 @@ pub mod settings;
 pub mod undistort;
 
 use crate::slam::{FrameStats, MappingStats, Pinhole, SlamSystem, Vocabulary};
+use crate::slam::{LoopClosingSettings, LoopCounters, LoopEvent};
 use anyhow::{bail, Context, Result};
 use dense::{DenseMap, DenseMapper, DenseSettings};
 use rdh_core::sequence::read_gray_png;
@@ -102,6 +103,10 @@ pub struct RunOutput {
     pub calibration: PathBuf,
     /// The dense map (`None` when not asked for).
     pub dense: Option<DenseMap>,
+    /// Loops closed (issue #7).
+    pub loop_events: Vec<LoopEvent>,
+    /// Loop closing counters.
+    pub loop_counters: LoopCounters,
 }
 
 /// The SLAM input built from one RDH frame.
@@ -138,6 +143,11 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         )
     })?;
     slam.set_vocabulary(&vocabulary)?;
+    slam.configure_loop_closing(&LoopClosingSettings {
+        enabled: config.settings.loop_closing,
+        global_bundle_adjustment: config.settings.global_bundle_adjustment,
+        ..LoopClosingSettings::default()
+    })?;
     let mut mapper = match &config.dense {
         Some(settings) => Some(DenseMapper::new(settings.clone(), camera, width, height)?),
         None => None,
@@ -211,6 +221,8 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         rig,
         calibration,
         dense,
+        loop_events: slam.loop_events(),
+        loop_counters: slam.loop_counters(),
     })
 }
 

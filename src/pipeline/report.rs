@@ -71,6 +71,11 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
         "keyframes_in_map": output.keyframe_trajectory.len(),
         "map_points": frames.last().map_or(0, |f| f.slam.n_map_points),
         "local_mapping": output.mapping,
+        "loop_closing": {
+            "enabled": config.settings.loop_closing,
+            "counters": output.loop_counters,
+            "loops": output.loop_events,
+        },
         "timing": {
             "wall_s": wall_s,
             "load": stage(frames, |f| f.times.ms_load),

@@ -71,6 +71,10 @@ pub struct RunSettings {
     /// `Vocabulary.file`: the place-recognition vocabulary (DBoW2 text format); in the file a
     /// relative path is relative to the settings file's folder.
     pub vocabulary: PathBuf,
+    /// `LoopClosing.enabled`: loop closing (issue #7).
+    pub loop_closing: bool,
+    /// `LoopClosing.globalBundleAdjustment`: global BA after each loop.
+    pub global_bundle_adjustment: bool,
 }
 
 impl Default for RunSettings {
@@ -89,6 +93,8 @@ impl Default for RunSettings {
             keyframe_culling: true,
             unknown: UnknownPolicy::Static,
             vocabulary: default_vocabulary(),
+            loop_closing: true,
+            global_bundle_adjustment: true,
         }
     }
 }
@@ -154,6 +160,8 @@ impl RunSettings {
                 let base = path.parent().unwrap_or(Path::new(""));
                 normalise(&if v.is_absolute() { v } else { base.join(v) })
             },
+            loop_closing: r.flag("LoopClosing.enabled")?,
+            global_bundle_adjustment: r.flag("LoopClosing.globalBundleAdjustment")?,
         };
         let bad =
             |key: &str, m: &str| -> Result<Self> { bail!("{}: key `{key}`: {m}", path.display()) };
@@ -205,7 +213,10 @@ impl RunSettings {
              Mask.unknown: \"{}\"\n\
              # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);\n\
              # a relative path is relative to this file's folder.\n\
-             Vocabulary.file: \"{}\"\n",
+             Vocabulary.file: \"{}\"\n\
+             # Loop closing (0/1), and the global bundle adjustment after each loop (0/1).\n\
+             LoopClosing.enabled: {}\n\
+             LoopClosing.globalBundleAdjustment: {}\n",
             self.bf,
             self.th_depth,
             self.fps,
@@ -224,6 +235,8 @@ impl RunSettings {
             b(self.keyframe_culling),
             unknown_policy_name(self.unknown),
             self.vocabulary.display(),
+            b(self.loop_closing),
+            b(self.global_bundle_adjustment),
         )
     }
 

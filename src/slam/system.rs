@@ -7,6 +7,12 @@
 //! run synchronously after each keyframe, so a run is repeatable. Images handed to
 //! [`SlamSystem::track`] must be undistorted (pinhole) and of the settings' size.
 
+mod loop_closing;
+pub use loop_closing::{
+    check_pose_graph_jacobian, fit_loop_transform, LoopClosingSettings, LoopCounters, LoopEvent,
+    LoopTransform, PoseGraphJacobianCheck,
+};
+
 use super::orb::OrbSettings;
 use super::pose::{from_vector, Pinhole};
 use super::vocabulary::Vocabulary;

@@ -102,6 +102,18 @@ void choose_linear_solver(ceres::Solver::Options& options) {
   options.linear_solver_type = ceres::DENSE_SCHUR;
 }
 
+/// Stops the solver between iterations when the abort flag is raised.
+class AbortCallback : public ceres::IterationCallback {
+ public:
+  explicit AbortCallback(const std::atomic<bool>* abort) : abort_(abort) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& /*summary*/) override {
+    return abort_->load() ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  const std::atomic<bool>* abort_;
+};
+
 struct RoundCost {
   double initial = 0.0;
   double final = 0.0;
@@ -161,6 +173,9 @@ RoundCost solve(const std::vector<BaPose>& input_poses, std::vector<PoseVector>&
   options.minimizer_progress_to_stdout = false;
   options.num_threads =
       s.deterministic ? 1 : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+
+  AbortCallback abort_callback(s.abort);
+  if (s.abort != nullptr) options.callbacks.push_back(&abort_callback);
 
   ceres::Solver::Summary summary;
   ceres::Solve(options, &problem, &summary);

@@ -12,11 +12,13 @@ System::System(const SlamSettings& settings)
           [this](map::Id kf) {
             if (settings_.deterministic) {
               mapping_.process(kf);
+              loop_.submit(kf);
             } else {
               enqueue(kf);
             }
           },
-          settings_.deterministic ? nullptr : &map_mutex_) {
+          settings_.deterministic ? nullptr : &map_mutex_),
+      loop_(settings_, map_, settings_.deterministic ? nullptr : &map_mutex_) {
   if (!settings_.deterministic) {
     tracker_.set_mapping_idle([this] {
       std::lock_guard<std::mutex> lock(queue_mutex_);
@@ -58,6 +60,7 @@ void System::mapping_loop() {
     try {
       std::lock_guard<std::mutex> map_lock(map_mutex_);
       mapping_.process(kf);
+      loop_.submit(kf);
     } catch (const std::exception& e) {
       error = e.what();
     }
@@ -76,12 +79,16 @@ void System::rethrow_mapping_error() {
 }
 
 void System::finish() {
-  if (settings_.deterministic) return;
+  if (settings_.deterministic) {
+    loop_.finish();
+    return;
+  }
   {
     std::unique_lock<std::mutex> lock(queue_mutex_);
     queue_changed_.wait(lock, [this] { return queue_.empty() && !busy_; });
   }
   rethrow_mapping_error();
+  loop_.finish();
 }
 
 tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth,

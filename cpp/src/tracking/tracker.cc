@@ -119,6 +119,8 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
         stats.ms_keyframe = ms_since(t2);
         const auto t3 = Clock::now();
         on_keyframe_(reference_);
+        // The frame is the keyframe: it follows the keyframe's local BA and loop correction.
+        current_.cam_from_world = map_.keyframe_pose(reference_);
         stats.ms_mapping = ms_since(t3);
       } else {
         stats.ms_keyframe = ms_since(t2);

@@ -34,6 +34,9 @@ class SlamSystem {
   rust::Vec<SlamPose> camera_trajectory() const;
   rust::Vec<SlamPose> keyframe_trajectory() const;
   MappingCounters mapping_counters() const;
+  /// The core, for the adapters of other modules (rdh/ffi/loop.h).
+  rdh::slam::System& core() { return *impl_; }
+  const rdh::slam::System& core() const { return *impl_; }
 
  private:
   std::unique_ptr<rdh::slam::System> impl_;

@@ -25,6 +25,7 @@
 
 #include <Eigen/Core>
 
+#include <atomic>
 #include <cstddef>
 #include <vector>
 
@@ -65,6 +66,9 @@ struct BaSettings {
   double bf = 0.0;
   /// Use a single thread and fixed ordering so the result is bit-for-bit repeatable.
   bool deterministic = true;
+  /// When set and true, Ceres stops after the current iteration (global BA interrupted by a
+  /// new loop); the caller should drop the result.
+  const std::atomic<bool>* abort = nullptr;
 };
 
 /// The outcome: poses and points in input order, one flag per observation.

@@ -49,6 +49,14 @@ class KeyframeDatabase {
       const BowVector& bow,
       const std::function<std::vector<KeyframeId>(KeyframeId)>& covisibles) const;
 
+  /// Loop candidates of keyframe `bow` (ORB-SLAM2's DetectLoopCandidates; our code in
+  /// src/place/loop_candidates.cc): as the relocalisation query, but keyframes in `exclude`
+  /// (the query keyframe and its covisible ones) are not considered and a keyframe must score
+  /// at least `min_score` (the query's lowest score against its covisible keyframes).
+  std::vector<PlaceCandidate> loop_candidates(
+      const BowVector& bow, const std::set<KeyframeId>& exclude, double min_score,
+      const std::function<std::vector<KeyframeId>(KeyframeId)>& covisibles) const;
+
  private:
   std::map<WordId, std::set<KeyframeId>> inverted_;
   std::map<KeyframeId, BowVector> bows_;

@@ -7,6 +7,7 @@
 // thread is rethrown by the next track() or finish().
 #pragma once
 
+#include "rdh/loop/loop_closing.h"
 #include "rdh/map/map.h"
 #include "rdh/mapping/local_mapping.h"
 #include "rdh/slam/settings.h"
@@ -57,6 +58,9 @@ class System {
   /// The keyframes still in the map, in creation order, with their optimised poses.
   std::vector<TrajectoryPose> keyframe_trajectory() const;
   mapping::MappingStats mapping_stats() const;
+  /// Loop closing (configure before the first frame; events and counters any time).
+  loop::LoopClosing& loop_closing() { return loop_; }
+  const loop::LoopClosing& loop_closing() const { return loop_; }
 
  private:
   void enqueue(map::Id keyframe);
@@ -68,6 +72,7 @@ class System {
   mapping::LocalMapping mapping_;
   mutable std::mutex map_mutex_;
   tracking::Tracker tracker_;
+  loop::LoopClosing loop_;
   std::mutex queue_mutex_;
   std::condition_variable queue_changed_;
   std::deque<map::Id> queue_;

@@ -1,0 +1,150 @@
+// Loop closing (paper §3.1; ORB-SLAM2's LoopClosing design in SE(3), our code), run on each
+// keyframe local mapping has processed:
+//  1. detection: consistent BoW candidates (rdh/loop/loop_detector.h), at least
+//     `min_keyframes_between` keyframes after the last loop;
+//  2. the loop transform: BoW-guided matches of the keyframe's keypoints to a candidate's map
+//     points, SE(3) RANSAC on their 3D-3D pairs (rdh/loop/se3_ransac.h), then the candidate's
+//     and its covisible keyframes' points matched by projection and the pose optimised against
+//     them (Ceres), `min_inliers` inliers needed;
+//  3. correction: the keyframe and its covisible keyframes move rigidly to the loop pose with
+//     their points; the matched points and the loop side's points projected into them are fused
+//     (duplicates replaced by the older loop-side point); covisibility is updated, and the new
+//     edges across the loop become loop edges;
+//  4. pose-graph optimisation of the essential graph (spanning tree, loop edges, covisibility
+//     edges of >= 100 shared points; rdh/loop/pose_graph.h), the loop keyframe fixed; every
+//     point follows its reference keyframe;
+//  5. global bundle adjustment of all keyframes and points (rdh/loop/global_ba.h), first
+//     keyframe fixed; keyframes and points made while it ran follow their parent / reference
+//     keyframe's correction.
+// Deterministic mode (no map mutex given): everything runs inside submit(). Threaded mode:
+// submit() queues the keyframe for the loop thread, which holds the map mutex while it detects
+// and corrects; global BA solves in its own thread on a copy without the mutex and is
+// interrupted (its result dropped) when a new loop is found or the system shuts down.
+#pragma once
+
+#include "rdh/loop/global_ba.h"
+#include "rdh/loop/loop_detector.h"
+#include "rdh/map/map.h"
+#include "rdh/slam/settings.h"
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <utility>
+#include <vector>
+
+namespace rdh::loop {
+
+/// Settings (ORB-SLAM2's values).
+struct LoopSettings {
+  bool enabled = true;
+  bool global_bundle_adjustment = true;
+  int min_consistency = 3;
+  int min_keyframes_between = 10;
+  int min_bow_matches = 20;
+  int min_inliers = 40;
+};
+
+/// One closed loop, for run.json.
+struct LoopEvent {
+  /// The detecting keyframe: its tracked-frame index and timestamp.
+  long frame_index = 0;
+  double timestamp = 0.0;
+  map::Id keyframe = map::kNone;
+  map::Id loop_keyframe = map::kNone;
+  long loop_frame_index = 0;
+  int bow_matches = 0;
+  int ransac_inliers = 0;
+  int inliers = 0;
+  /// How far the keyframe moved: camera-centre distance (m) and rotation angle (deg).
+  double correction_m = 0.0;
+  double correction_deg = 0.0;
+  int points_fused = 0;
+  int loop_edges = 0;
+  int graph_keyframes = 0;
+  int graph_edges = 0;
+  bool global_ba_done = false;
+  double ms_correction = 0.0;
+  double ms_global_ba = 0.0;
+};
+
+/// Counters.
+struct LoopStats {
+  long keyframes_checked = 0;
+  long consistent_candidates = 0;
+  long transform_rejected = 0;
+  long loops_closed = 0;
+  long global_bas = 0;
+  long global_bas_interrupted = 0;
+};
+
+/// A verified loop: the candidate, the keyframe's corrected pose and its matched points.
+struct LoopMatch {
+  map::Id loop_keyframe = map::kNone;
+  map::Isometry cam_from_world = map::Isometry::Identity();
+  /// Loop-side point per keypoint of the keyframe (kNone when none).
+  std::vector<map::Id> points;
+  int bow_matches = 0;
+  int ransac_inliers = 0;
+  int inliers = 0;
+};
+
+/// The loop closer.
+class LoopClosing {
+ public:
+  /// `map_mutex` null: deterministic (synchronous); else the loop thread starts.
+  LoopClosing(const slam::SlamSettings& settings, map::Map& map, std::mutex* map_mutex);
+  ~LoopClosing();
+  LoopClosing(const LoopClosing&) = delete;
+  LoopClosing& operator=(const LoopClosing&) = delete;
+
+  /// Before the first keyframe. Throws std::invalid_argument for bad values.
+  void configure(const LoopSettings& settings);
+  /// A keyframe local mapping has processed (call without the map mutex held).
+  void submit(map::Id keyframe);
+  /// Wait for the queue and a running global BA; rethrows an error of the loop thread.
+  void finish();
+  std::vector<LoopEvent> events() const;
+  LoopStats stats() const;
+
+ private:
+  /// Detection and correction of one keyframe (map mutex held).
+  void process(map::Id keyframe);
+  /// Steps 2 (src/loop/loop_transform.cc), 3 and 4 (src/loop/loop_correction.cc).
+  bool compute_loop(map::Id keyframe, const std::vector<map::Id>& candidates, LoopMatch& match);
+  void correct_loop(map::Id keyframe, const LoopMatch& match, LoopEvent& event);
+  void optimise_essential_graph(map::Id loop_keyframe,
+                                const std::map<map::Id, map::Isometry>& uncorrected,
+                                const std::map<map::Id, std::set<map::Id>>& loop_connections,
+                                LoopEvent& event);
+  void count_rejected();
+  void run_global_ba(std::size_t event_index);
+  void stop_global_ba();
+  void worker();
+
+  slam::SlamSettings settings_;
+  LoopSettings loop_settings_;
+  map::Map& map_;
+  std::mutex* map_mutex_;
+  LoopDetector detector_;
+  map::Id last_loop_keyframe_ = map::kNone;
+  /// Loop edges of every closed loop (kept for later pose graphs).
+  std::vector<std::pair<map::Id, map::Id>> loop_edges_;
+
+  mutable std::mutex state_mutex_;
+  std::condition_variable state_changed_;
+  std::deque<map::Id> queue_;
+  bool busy_ = false;
+  bool stop_ = false;
+  std::string error_;
+  std::vector<LoopEvent> events_;
+  LoopStats stats_;
+  std::atomic<bool> abort_global_ba_{false};
+  std::thread global_ba_thread_;
+  std::thread worker_;
+};
+
+}  // namespace rdh::loop

@@ -1,0 +1,231 @@
+//! Loop closing of the SLAM core (C++, `cpp/include/rdh/loop/loop_closing.h`): settings, the
+//! loops it closed, its counters, and checks of its building blocks (the pose-graph cost's
+//! derivatives, the 3D-3D RANSAC of the loop transform).
+//!
+//! Model: ORB-SLAM2's loop closing in SE(3) (depth gives the scale): consistent BoW candidates,
+//! SE(3) RANSAC on 3D-3D matches, refinement by pose optimisation, fusion of duplicated points,
+//! pose-graph optimisation of the essential graph and a global bundle adjustment, all on Ceres.
+//! It needs the vocabulary ([`SlamSystem::set_vocabulary`]); without one no loop is detected.
+
+use super::super::pose::{from_vector, to_vector};
+use super::super::{JacobianCheck, Pinhole, SlamError};
+use super::SlamSystem;
+use crate::ffi;
+use nalgebra::{Isometry3, Point3};
+
+/// Loop closing settings; defaults are ORB-SLAM2's.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct LoopClosingSettings {
+    /// Loop closing on.
+    pub enabled: bool,
+    /// Global bundle adjustment after each loop.
+    pub global_bundle_adjustment: bool,
+    /// Consecutive keyframes that must recognise the place before a loop is tried.
+    pub min_consistency: i32,
+    /// Keyframes between two loops.
+    pub min_keyframes_between: i32,
+    /// BoW matches needed to try a candidate.
+    pub min_bow_matches: i32,
+    /// Inliers of the refined loop pose needed to accept the loop.
+    pub min_inliers: i32,
+}
+
+impl Default for LoopClosingSettings {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            global_bundle_adjustment: true,
+            min_consistency: 3,
+            min_keyframes_between: 10,
+            min_bow_matches: 20,
+            min_inliers: 40,
+        }
+    }
+}
+
+/// One closed loop (for run.json).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct LoopEvent {
+    /// Tracked-frame index of the keyframe that detected the loop.
+    pub frame_index: i64,
+    /// Its timestamp, seconds.
+    pub timestamp: f64,
+    /// Its keyframe id.
+    pub keyframe: i64,
+    /// The keyframe matched on the other side of the loop.
+    pub loop_keyframe: i64,
+    /// That keyframe's tracked-frame index.
+    pub loop_frame_index: i64,
+    /// BoW-guided matches.
+    pub bow_matches: i32,
+    /// 3D-3D RANSAC inliers.
+    pub ransac_inliers: i32,
+    /// Inliers of the refined pose.
+    pub inliers: i32,
+    /// How far the detecting keyframe moved (camera centre), metres.
+    pub correction_m: f64,
+    /// Its rotation correction, degrees.
+    pub correction_deg: f64,
+    /// Duplicated points fused.
+    pub points_fused: i32,
+    /// New covisibility edges across the loop.
+    pub loop_edges: i32,
+    /// Keyframes in the pose graph.
+    pub graph_keyframes: i32,
+    /// Edges of the pose graph.
+    pub graph_edges: i32,
+    /// The global bundle adjustment finished and was applied.
+    pub global_ba_done: bool,
+    /// Correction and pose graph, ms.
+    pub ms_correction: f64,
+    /// Global bundle adjustment, ms.
+    pub ms_global_ba: f64,
+}
+
+/// Loop closing counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LoopCounters {
+    /// Keyframes checked for a loop.
+    pub keyframes_checked: i64,
+    /// Consistent candidates found.
+    pub consistent_candidates: i64,
+    /// Candidates rejected by the geometric check.
+    pub transform_rejected: i64,
+    /// Loops closed.
+    pub loops_closed: i64,
+    /// Global bundle adjustments applied.
+    pub global_bas: i64,
+    /// Global bundle adjustments interrupted by a newer loop.
+    pub global_bas_interrupted: i64,
+}
+
+impl SlamSystem {
+    /// Configure loop closing (on by default). Errors: bad values, or after the first frame.
+    pub fn configure_loop_closing(&mut self, s: &LoopClosingSettings) -> Result<(), SlamError> {
+        let f = ffi::LoopClosingSettings {
+            enabled: s.enabled,
+            global_bundle_adjustment: s.global_bundle_adjustment,
+            min_consistency: s.min_consistency,
+            min_keyframes_between: s.min_keyframes_between,
+            min_bow_matches: s.min_bow_matches,
+            min_inliers: s.min_inliers,
+        };
+        ffi::configure_loop_closing(self.inner.pin_mut(), &f)?;
+        Ok(())
+    }
+
+    /// The loops closed so far (call [`SlamSystem::finish`] first in threaded mode).
+    pub fn loop_events(&self) -> Vec<LoopEvent> {
+        ffi::loop_events(&self.inner)
+            .iter()
+            .map(|e| LoopEvent {
+                frame_index: e.frame_index,
+                timestamp: e.timestamp,
+                keyframe: e.keyframe,
+                loop_keyframe: e.loop_keyframe,
+                loop_frame_index: e.loop_frame_index,
+                bow_matches: e.bow_matches,
+                ransac_inliers: e.ransac_inliers,
+                inliers: e.inliers,
+                correction_m: e.correction_m,
+                correction_deg: e.correction_deg,
+                points_fused: e.points_fused,
+                loop_edges: e.loop_edges,
+                graph_keyframes: e.graph_keyframes,
+                graph_edges: e.graph_edges,
+                global_ba_done: e.global_ba_done,
+                ms_correction: e.ms_correction,
+                ms_global_ba: e.ms_global_ba,
+            })
+            .collect()
+    }
+
+    /// Loop closing counters so far.
+    pub fn loop_counters(&self) -> LoopCounters {
+        let c = ffi::loop_counters(&self.inner);
+        LoopCounters {
+            keyframes_checked: c.keyframes_checked,
+            consistent_candidates: c.consistent_candidates,
+            transform_rejected: c.transform_rejected,
+            loops_closed: c.loops_closed,
+            global_bas: c.global_bas,
+            global_bas_interrupted: c.global_bas_interrupted,
+        }
+    }
+}
+
+/// Derivative check of the pose-graph edge cost, per pose block.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseGraphJacobianCheck {
+    /// The first pose (T_i).
+    pub pose_i: JacobianCheck,
+    /// The second pose (T_j).
+    pub pose_j: JacobianCheck,
+}
+
+fn to_check(c: &ffi::JacobianCheck) -> JacobianCheck {
+    JacobianCheck {
+        max_abs_error: c.max_abs_error,
+        relative_error: c.relative_error,
+        residual_difference: c.residual_difference,
+        residuals: c.residuals,
+    }
+}
+
+/// AutoDiff Jacobians of the pose-graph edge cost (measured T_i T_j^-1, poses T_c_w) against
+/// central differences. Errors: `weight` <= 0.
+pub fn check_pose_graph_jacobian(
+    pose_i: &Isometry3<f64>,
+    pose_j: &Isometry3<f64>,
+    measured_i_from_j: &Isometry3<f64>,
+    weight: f64,
+) -> Result<PoseGraphJacobianCheck, SlamError> {
+    let c = ffi::check_pose_graph_jacobian(
+        &to_vector(pose_i),
+        &to_vector(pose_j),
+        &to_vector(measured_i_from_j),
+        weight,
+    )?;
+    Ok(PoseGraphJacobianCheck {
+        pose_i: to_check(&c.pose_i),
+        pose_j: to_check(&c.pose_j),
+    })
+}
+
+/// The loop transform's RANSAC result.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopTransform {
+    /// Enough inliers were found.
+    pub found: bool,
+    /// T_c_w taking the world points onto the camera points.
+    pub cam_from_world: Isometry3<f64>,
+    /// Number of inliers.
+    pub n_inliers: usize,
+    /// One flag per pair.
+    pub inliers: Vec<bool>,
+}
+
+/// SE(3) RANSAC of the loop transform on camera-frame points (their pixels are their
+/// projections) and their world matches. Errors: lists of different lengths, a camera point
+/// not in front of the camera, `bf` <= 0.
+pub fn fit_loop_transform(
+    in_camera: &[Point3<f64>],
+    in_world: &[Point3<f64>],
+    camera: &Pinhole,
+    bf: f64,
+) -> Result<LoopTransform, SlamError> {
+    let v = |p: &Point3<f64>| ffi::Vec3 {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    };
+    let c: Vec<ffi::Vec3> = in_camera.iter().map(v).collect();
+    let w: Vec<ffi::Vec3> = in_world.iter().map(v).collect();
+    let r = ffi::fit_loop_transform(&c, &w, &camera.into(), bf)?;
+    Ok(LoopTransform {
+        found: r.found,
+        cam_from_world: from_vector(&r.cam_from_world),
+        n_inliers: r.n_inliers,
+        inliers: r.inliers,
+    })
+}
