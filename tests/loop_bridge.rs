@@ -77,11 +77,7 @@ fn loop_transform_ransac_recovers_the_pose_despite_40_percent_outliers() {
     for i in 0..200 {
         // Points 1-5 m in front of the camera, inside its view.
         let z = rng.uniform(1.0, 5.0);
-        let p_c = Point3::new(
-            rng.uniform(-0.6, 0.6) * z,
-            rng.uniform(-0.5, 0.5) * z,
-            z,
-        );
+        let p_c = Point3::new(rng.uniform(-0.6, 0.6) * z, rng.uniform(-0.5, 0.5) * z, z);
         let mut p_w = truth.inverse() * p_c;
         let bad = i % 5 < 2;
         if bad {

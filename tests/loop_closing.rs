@@ -45,7 +45,13 @@ fn loop_preset_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     let (with, without) = (dir.path().join("with"), dir.path().join("without"));
     let common = ["--deterministic", "--no-map", "-q"];
     rdhslam(&[&["run", s, with.to_str().unwrap()][..], &common].concat());
-    rdhslam(&[&["run", s, without.to_str().unwrap(), "--no-loop-closing"][..], &common].concat());
+    rdhslam(
+        &[
+            &["run", s, without.to_str().unwrap(), "--no-loop-closing"][..],
+            &common,
+        ]
+        .concat(),
+    );
     let gt = seq.join("groundtruth.txt");
     let (a_with, n_with) = ate(&gt, &with.join("CameraTrajectory.txt"));
     let (a_without, n_without) = ate(&gt, &without.join("CameraTrajectory.txt"));
@@ -64,7 +70,10 @@ fn loop_preset_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     assert_eq!(off["loop_closing"]["enabled"], false);
     assert!(off["loop_closing"]["loops"].as_array().unwrap().is_empty());
     assert_eq!(n_with, FRAMES, "the run with loop closing lost frames");
-    assert_eq!(n_without, FRAMES, "the run without loop closing lost frames");
+    assert_eq!(
+        n_without, FRAMES,
+        "the run without loop closing lost frames"
+    );
 
     assert!(!loops.is_empty(), "no loop was closed");
     let first = &loops[0];
@@ -72,7 +81,10 @@ fn loop_preset_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     let matched = first["loop_frame_index"].as_i64().unwrap() as usize;
     // Detected in the last quarter of the walk, against a keyframe of its first quarter: the
     // place where it started, not a neighbour.
-    assert!(detected > FRAMES * 3 / 4, "loop detected at frame {detected}");
+    assert!(
+        detected > FRAMES * 3 / 4,
+        "loop detected at frame {detected}"
+    );
     assert!(matched < FRAMES / 4, "loop matched frame {matched}");
     assert!(first["inliers"].as_i64().unwrap() >= 40);
     assert!(first["global_ba_done"].as_bool().unwrap());
