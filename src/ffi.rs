@@ -777,8 +777,20 @@ mod bridge {
         keyframes_checked: i64,
         /// Consistent candidates found.
         consistent_candidates: i64,
-        /// Candidates rejected by the geometric check.
+        /// Candidates rejected by the geometric check (sum of the three stages).
         transform_rejected: i64,
+        /// Rejected: too few BoW matches.
+        rejected_bow: i64,
+        /// Rejected: SE(3) RANSAC found no pose.
+        rejected_ransac: i64,
+        /// Rejected: too few inliers after projection search and pose optimisation.
+        rejected_inliers: i64,
+        /// Most BoW matches of a rejected candidate.
+        best_rejected_bow: i32,
+        /// Most RANSAC inliers of a rejected candidate.
+        best_rejected_ransac: i32,
+        /// Most refined inliers of a rejected candidate.
+        best_rejected_inliers: i32,
         /// Loops closed.
         loops_closed: i64,
         /// Global bundle adjustments applied.

@@ -10,8 +10,12 @@ use std::path::Path;
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
-/// Frames of the walk (it always closes at the last frame; 30 fps).
-const FRAMES: usize = 600;
+/// Frames of the walk (it always closes at the last frame; 30 fps): 40 s, 0.54 m/s on average
+/// (1.07 m/s at most), turning at up to 60 °/s in the corners (TUM fr1-like).
+const FRAMES: usize = 1200;
+/// Half-size images (RGB 960x540, depth 256x212, thermal 512x384): a quarter of the rendering
+/// and feature extraction of the full rig, so the test fits CI.
+const SCALE: &str = "0.5";
 
 fn rdhslam(args: &[&str]) {
     let out = Command::new(BIN).args(args).output().unwrap();
@@ -44,7 +48,9 @@ fn loop_preset_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     let seq = dir.path().join("loop");
     let frames = FRAMES.to_string();
     let s = seq.to_str().unwrap();
-    rdhslam(&["synth", s, "--preset", "loop", "--frames", &frames, "-q"]);
+    rdhslam(&[
+        "synth", s, "--preset", "loop", "--frames", &frames, "--scale", SCALE, "-q",
+    ]);
     let (with, without) = (dir.path().join("with"), dir.path().join("without"));
     let common = ["--deterministic", "--no-map", "-q"];
     rdhslam(&[&["run", s, with.to_str().unwrap()][..], &common].concat());
@@ -62,12 +68,14 @@ fn loop_preset_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     let j = run_json(&with);
     let loops = j["loop_closing"]["loops"].as_array().unwrap().clone();
     println!(
-        "loop preset ({FRAMES} frames): ATE with loop closing {:.2} cm ({n_with} poses), \
-         without {:.2} cm ({n_without} poses), ratio {:.1}; loops: {}",
+        "loop preset ({FRAMES} frames, scale {SCALE}): ATE with loop closing {:.2} cm \
+         ({n_with} poses), without {:.2} cm ({n_without} poses), ratio {:.1}; loops: {}; \
+         counters: {}",
         a_with * 100.0,
         a_without * 100.0,
         a_without / a_with,
-        serde_json::to_string(&loops).unwrap()
+        serde_json::to_string(&loops).unwrap(),
+        j["loop_closing"]["counters"]
     );
     let off = run_json(&without);
     assert_eq!(off["loop_closing"]["enabled"], false);

@@ -72,6 +72,12 @@ LoopCounters loop_counters(const SlamSystem& system) {
   c.keyframes_checked = s.keyframes_checked;
   c.consistent_candidates = s.consistent_candidates;
   c.transform_rejected = s.transform_rejected;
+  c.rejected_bow = s.rejected_bow;
+  c.rejected_ransac = s.rejected_ransac;
+  c.rejected_inliers = s.rejected_inliers;
+  c.best_rejected_bow = s.best_rejected_bow;
+  c.best_rejected_ransac = s.best_rejected_ransac;
+  c.best_rejected_inliers = s.best_rejected_inliers;
   c.loops_closed = s.loops_closed;
   c.global_bas = s.global_bas;
   c.global_bas_interrupted = s.global_bas_interrupted;

@@ -7,6 +7,7 @@
 #include "rdh/tracking/frame.h"
 #include "rdh/tracking/projection_search.h"
 
+#include <algorithm>
 #include <set>
 
 namespace rdh::loop {
@@ -56,9 +57,23 @@ int optimise_against_matches(tracking::Frame& f, const map::Map& map,
 
 }  // namespace
 
-void LoopClosing::count_rejected() {
+void LoopClosing::count_rejected(RejectStage stage, int bow, int ransac, int inliers) {
   std::lock_guard<std::mutex> lock(state_mutex_);
   ++stats_.transform_rejected;
+  switch (stage) {
+    case RejectStage::Bow:
+      ++stats_.rejected_bow;
+      break;
+    case RejectStage::Ransac:
+      ++stats_.rejected_ransac;
+      break;
+    case RejectStage::Inliers:
+      ++stats_.rejected_inliers;
+      break;
+  }
+  stats_.best_rejected_bow = std::max(stats_.best_rejected_bow, bow);
+  stats_.best_rejected_ransac = std::max(stats_.best_rejected_ransac, ransac);
+  stats_.best_rejected_inliers = std::max(stats_.best_rejected_inliers, inliers);
 }
 
 bool LoopClosing::compute_loop(map::Id keyframe, const std::vector<map::Id>& candidates,
@@ -78,7 +93,7 @@ bool LoopClosing::compute_loop(map::Id keyframe, const std::vector<map::Id>& can
     f.clear_matches();
     const int n_bow = tracking::match_by_bow(f, kf->bow_features, *loop_kf, map_, kBowRatio, true);
     if (n_bow < loop_settings_.min_bow_matches) {
-      count_rejected();
+      count_rejected(RejectStage::Bow, n_bow, 0, 0);
       continue;
     }
     std::vector<Correspondence3d> pairs;
@@ -98,7 +113,7 @@ bool LoopClosing::compute_loop(map::Id keyframe, const std::vector<map::Id>& can
     rs.bf = cam.bf;
     const Se3RansacResult ransac = se3_ransac(pairs, {cam.fx, cam.fy, cam.cx, cam.cy}, rs);
     if (!ransac.found) {
-      count_rejected();
+      count_rejected(RejectStage::Ransac, n_bow, ransac.n_inliers, 0);
       continue;
     }
     // Keep the RANSAC inliers, then search the loop side's neighbourhood by projection at the
@@ -139,7 +154,7 @@ bool LoopClosing::compute_loop(map::Id keyframe, const std::vector<map::Id>& can
     }
     const int inliers = optimise_against_matches(f, map_, cam);
     if (inliers < loop_settings_.min_inliers) {
-      count_rejected();
+      count_rejected(RejectStage::Inliers, n_bow, ransac.n_inliers, inliers);
       continue;
     }
     match.loop_keyframe = candidate;

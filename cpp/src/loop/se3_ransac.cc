@@ -95,7 +95,12 @@ Se3RansacResult se3_ransac(const std::vector<Correspondence3d>& matches,
       best.inliers = inliers;
     }
   }
-  if (best.n_inliers < s.min_inliers) return Se3RansacResult{};
+  if (best.n_inliers < s.min_inliers) {
+    // Not found; the best count stays so callers can report how close it came.
+    Se3RansacResult none;
+    none.n_inliers = best.n_inliers;
+    return none;
+  }
   // Re-estimate on all inliers; keep the refit only when it does not lose inliers.
   const map::Isometry refit = fit(matches, best.inliers);
   const int n = count_inliers(matches, refit, camera, s, inliers);

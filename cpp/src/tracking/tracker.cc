@@ -118,6 +118,14 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     if (ok) {
       const auto t1 = Clock::now();
       ok = track_local_map(stats);
+      // A wrong constant-velocity prediction (a turn that stops or starts between two frames)
+      // can pass the last-frame matching with a few chance matches and then leave too few
+      // local-map inliers. The reference keyframe (descriptor matching and PnP RANSAC, which do
+      // not depend on the prediction) gets a second try before the frame counts as lost.
+      if (!ok && stats.method == 1 && track_reference_keyframe(stats)) {
+        stats.method = 2;
+        ok = track_local_map(stats);
+      }
       stats.ms_local_map = ms_since(t1);
     }
     if (ok) {

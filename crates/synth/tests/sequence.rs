@@ -70,6 +70,36 @@ fn same_seed_gives_byte_identical_files_and_another_seed_does_not() {
     assert!(e.to_string().contains("not empty"), "{e}");
 }
 
+/// Frames render in parallel (rayon over frames, and over rows within a frame); every frame's
+/// randomness is keyed by its index, so the files must not depend on the thread count or on
+/// which thread rendered which frame.
+#[test]
+fn parallel_render_is_byte_identical_to_a_single_thread_render() {
+    let dirs: Vec<_> = (0..2).map(|_| tempfile::tempdir().unwrap()).collect();
+    // The loop preset at a small scale: people, anti-aliased edges and every stream.
+    let c = config(Preset::Loop, 4, 0.15);
+    let pool = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
+    pool(1)
+        .install(|| write_sequence(&c, dirs[0].path(), false, &|_| {}))
+        .unwrap();
+    pool(4)
+        .install(|| write_sequence(&c, dirs[1].path(), false, &|_| {}))
+        .unwrap();
+    let a = files(dirs[0].path());
+    assert_eq!(a, files(dirs[1].path()));
+    assert_eq!(a.len(), 9 * 4 + 12, "{a:?}");
+    for f in &a {
+        let x = std::fs::read(dirs[0].path().join(f)).unwrap();
+        let y = std::fs::read(dirs[1].path().join(f)).unwrap();
+        assert!(x == y, "{} differs between 1 and 4 threads", f.display());
+    }
+}
+
 #[test]
 fn folder_reads_back_through_the_sequence_reader() {
     let dir = tempfile::tempdir().unwrap();

@@ -89,8 +89,21 @@ pub struct LoopCounters {
     pub keyframes_checked: i64,
     /// Consistent candidates found.
     pub consistent_candidates: i64,
-    /// Candidates rejected by the geometric check.
+    /// Candidates rejected by the geometric check (the sum of the three stages below).
     pub transform_rejected: i64,
+    /// Rejected with fewer BoW matches than `min_bow_matches`.
+    pub rejected_bow: i64,
+    /// Rejected because SE(3) RANSAC found no pose.
+    pub rejected_ransac: i64,
+    /// Rejected with fewer than `min_inliers` inliers after the projection search and pose
+    /// optimisation.
+    pub rejected_inliers: i64,
+    /// Most BoW matches of any rejected candidate.
+    pub best_rejected_bow: i32,
+    /// Most RANSAC inliers of any rejected candidate.
+    pub best_rejected_ransac: i32,
+    /// Most refined inliers of any rejected candidate.
+    pub best_rejected_inliers: i32,
     /// Loops closed.
     pub loops_closed: i64,
     /// Global bundle adjustments applied.
@@ -147,6 +160,12 @@ impl SlamSystem {
             keyframes_checked: c.keyframes_checked,
             consistent_candidates: c.consistent_candidates,
             transform_rejected: c.transform_rejected,
+            rejected_bow: c.rejected_bow,
+            rejected_ransac: c.rejected_ransac,
+            rejected_inliers: c.rejected_inliers,
+            best_rejected_bow: c.best_rejected_bow,
+            best_rejected_ransac: c.best_rejected_ransac,
+            best_rejected_inliers: c.best_rejected_inliers,
             loops_closed: c.loops_closed,
             global_bas: c.global_bas,
             global_bas_interrupted: c.global_bas_interrupted,

@@ -75,7 +75,20 @@ struct LoopEvent {
 struct LoopStats {
   long keyframes_checked = 0;
   long consistent_candidates = 0;
+  /// Candidates rejected by the geometric check (the sum of the three stages below).
   long transform_rejected = 0;
+  /// Rejected with fewer BoW matches than LoopClosing.minBowMatches.
+  long rejected_bow = 0;
+  /// Rejected because SE(3) RANSAC found no pose.
+  long rejected_ransac = 0;
+  /// Rejected with fewer inliers than LoopClosing.minInliers after the projection search and
+  /// pose optimisation.
+  long rejected_inliers = 0;
+  /// Most BoW matches / RANSAC inliers / refined inliers of any rejected candidate (how close
+  /// the rejections came to the thresholds).
+  int best_rejected_bow = 0;
+  int best_rejected_ransac = 0;
+  int best_rejected_inliers = 0;
   long loops_closed = 0;
   long global_bas = 0;
   long global_bas_interrupted = 0;
@@ -120,7 +133,10 @@ class LoopClosing {
                                 const std::map<map::Id, map::Isometry>& uncorrected,
                                 const std::map<map::Id, std::set<map::Id>>& loop_connections,
                                 LoopEvent& event);
-  void count_rejected();
+  /// Which stage of the geometric check rejected a candidate.
+  enum class RejectStage { Bow, Ransac, Inliers };
+  /// Count a rejected candidate with the numbers it reached (0 for stages it never reached).
+  void count_rejected(RejectStage stage, int bow, int ransac, int inliers);
   void run_global_ba(std::size_t event_index);
   void stop_global_ba();
   void worker();

@@ -46,6 +46,7 @@ struct Se3RansacResult {
   /// T_c_w of the current keyframe in the loop side's world.
   map::Isometry cam_from_world = map::Isometry::Identity();
   std::vector<bool> inliers;
+  /// Inliers of the best hypothesis (also when not found: how close it came).
   int n_inliers = 0;
 };
 
