@@ -13,9 +13,10 @@ const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
 /// Frames of the walk (it always closes at the last frame; 30 fps): 40 s, 0.54 m/s on average
 /// (1.07 m/s at most), turning at up to 60 °/s in the corners (TUM fr1-like).
 const FRAMES: usize = 1200;
-/// Half-size images (RGB 960x540, depth 256x212, thermal 512x384): a quarter of the rendering
-/// and feature extraction of the full rig, so the test fits CI.
-const SCALE: &str = "0.5";
+/// Image scale. Full size: at 0.5 (RGB 960x540) the renders give too few ORB features (~330 of
+/// 1000) to initialise and to track past the walkers; 1200 full-size frames render in about 26
+/// CPU-minutes, too slow for CI as it stands.
+const SCALE: &str = "1";
 
 fn rdhslam(args: &[&str]) {
     let out = Command::new(BIN).args(args).output().unwrap();
@@ -40,9 +41,13 @@ fn run_json(out: &Path) -> serde_json::Value {
 }
 
 #[test]
-#[ignore = "not passing yet: at 600 frames (1.07 m/s) tracking is lost from frame 267 to 517 with \
-            and without loop closing, so the loop is relocalised, not closed; 1200 frames not \
-            measured yet (see issue #7 notes)"]
+#[ignore = "not passing yet (measured, see issue #7 notes): the loop preset's heading follows \
+            the rounded rectangle's tangent, so the yaw rate steps from 0 to v/r at every arc \
+            (0 -> 4 deg/frame at 600 frames); the constant-velocity prediction then fails and \
+            tracking is lost (frame 335 at 600 frames, even with the reference-keyframe retry), \
+            so the loop is relocalised, not closed. At --scale 0.5 frames have ~330 ORB features \
+            (initialised only at frame 123, lost 414-1061 with people on 30 % of the image). \
+            1200 full-size frames not measured: ~26 CPU-minutes of rendering"]
 fn loop_preset_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("loop");
