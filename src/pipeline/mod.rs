@@ -19,6 +19,7 @@ pub mod settings;
 pub mod undistort;
 
 use crate::slam::{FrameStats, MappingStats, Pinhole, SlamSystem, Vocabulary};
+use crate::slam::{LoopClosingSettings, LoopCounters, LoopEvent};
 use anyhow::{bail, Context, Result};
 use dense::{DenseMap, DenseMapper, DenseSettings};
 use dense_worker::{DenseWorker, KeyframeImages};
@@ -108,6 +109,10 @@ pub struct RunOutput {
     pub calibration: PathBuf,
     /// The dense map (`None` when not asked for).
     pub dense: Option<DenseMap>,
+    /// Loops closed (issue #7).
+    pub loop_events: Vec<LoopEvent>,
+    /// Loop closing counters.
+    pub loop_counters: LoopCounters,
 }
 
 /// The SLAM input built from one RDH frame.
@@ -145,6 +150,11 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         )
     })?;
     slam.set_vocabulary(&vocabulary)?;
+    slam.configure_loop_closing(&LoopClosingSettings {
+        enabled: config.settings.loop_closing,
+        global_bundle_adjustment: config.settings.global_bundle_adjustment,
+        ..LoopClosingSettings::default()
+    })?;
     config.map_files.load_into(&mut slam)?;
     let mut dense_worker = match &config.dense {
         Some(settings) => Some(DenseWorker::spawn(
@@ -221,6 +231,8 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         rig,
         calibration,
         dense,
+        loop_events: slam.loop_events(),
+        loop_counters: slam.loop_counters(),
     })
 }
 

@@ -37,6 +37,9 @@ class SlamSystem {
   // Map files (system_map_io.cc).
   rust::Vec<std::uint8_t> save_map();
   void load_map(rust::Slice<const std::uint8_t> bytes, rust::Str name, bool keep_mapping);
+  /// The core, for the adapters of other modules (rdh/ffi/loop.h).
+  rdh::slam::System& core() { return *impl_; }
+  const rdh::slam::System& core() const { return *impl_; }
 
  private:
   std::unique_ptr<rdh::slam::System> impl_;
