@@ -100,16 +100,31 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
     assert_eq!(n, 100, "every frame tracked");
     assert!(rmse <= 0.015, "ATE RMSE {rmse} m");
     assert_eq!(j["states"]["lost"], 0);
-    rdhslam(&[
-        "run",
-        seq.to_str().unwrap(),
-        b.to_str().unwrap(),
-        "--deterministic",
-        "-q",
-    ]);
+    // The second run reads every frame before tracking and gives OpenCV's pool one thread
+    // (the ORB levels then run one after another): neither may change the result.
+    let out = Command::new(BIN)
+        .args([
+            "run",
+            seq.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--deterministic",
+            "--preload",
+            "-q",
+        ])
+        .env("OPENCV_FOR_THREADS_NUM", "1")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let ta = std::fs::read_to_string(a.join("CameraTrajectory.txt")).unwrap();
     let tb = std::fs::read_to_string(b.join("CameraTrajectory.txt")).unwrap();
-    assert_eq!(ta, tb, "two deterministic runs differ");
+    assert_eq!(
+        ta, tb,
+        "two deterministic runs differ (the second preloaded, one thread)"
+    );
     let (ma, mb) = (
         std::fs::read(a.join("map.ply")).unwrap(),
         std::fs::read(b.join("map.ply")).unwrap(),

@@ -53,6 +53,11 @@ pub struct BenchArgs {
     /// config/settings.yaml).
     #[arg(long)]
     pub settings: Option<PathBuf>,
+    /// Read every frame into memory before tracking it (`rdhslam run --preload`): the tracking
+    /// columns then time the tracker alone, as ORB-SLAM2's examples do, instead of the tracker
+    /// sharing the CPU with the frame reader; pipeline FPS then includes the reading.
+    #[arg(long)]
+    pub preload: bool,
 }
 
 /// What one run measured.
@@ -118,6 +123,7 @@ fn run_one(
     calibration: Option<&Path>,
     settings: &RunSettings,
     mask: MaskSource,
+    preload: bool,
     out: &Path,
 ) -> Result<RunFigures> {
     let config = RunConfig {
@@ -127,6 +133,7 @@ fn run_one(
         mask,
         deterministic: true,
         max_frames: None,
+        preload,
         dense: None,
         map_files: Default::default(),
     };
@@ -288,7 +295,14 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
                 (MaskSource::None, "unmasked", &mut row.unmasked),
             ] {
                 bar.set_message(format!("{name} {dir}"));
-                into.push(run_one(&seq, None, &settings, mask, &runs.join(dir))?);
+                into.push(run_one(
+                    &seq,
+                    None,
+                    &settings,
+                    mask,
+                    args.preload,
+                    &runs.join(dir),
+                )?);
                 bar.inc(1);
             }
         }
@@ -304,6 +318,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
             args.real_calibration.as_deref(),
             &settings,
             MaskSource::None,
+            args.preload,
             &args.out.join("runs").join(&name).join("unmasked"),
         )?;
         bar.inc(1);
@@ -317,9 +332,16 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
     }
     bar.finish_and_clear();
     let table = table(&rows);
-    let header = "Deterministic runs, medians over seeds; ATE = RMSE after SE(3) alignment, \
-                  RPE = RMSE of the frame-to-frame translation error; tracking = per-frame time \
-                  of the SLAM core without local mapping.\n\n";
+    let timing = if args.preload {
+        "frames preloaded, so tracking ran alone (pipeline FPS includes the reading)"
+    } else {
+        "frames read beside tracking, so tracking shared the CPU with the reader"
+    };
+    let header = format!(
+        "Deterministic runs, medians over seeds; ATE = RMSE after SE(3) alignment, RPE = RMSE \
+         of the frame-to-frame translation error; tracking = per-frame time of the SLAM core \
+         without local mapping; {timing}.\n\n"
+    );
     write_atomic(
         &args.out.join("bench.md"),
         format!("{header}{table}").as_bytes(),

@@ -48,6 +48,11 @@ pub struct RunArgs {
     /// Use only the first N frames.
     #[arg(long, value_name = "N")]
     pub max_frames: Option<usize>,
+    /// Read and prepare every frame before tracking starts (memory: about 2.5 MB per frame),
+    /// so the per-stage timings in run.json measure the tracker alone rather than the tracker
+    /// sharing the CPU with the frame reader; the trajectory is the same either way.
+    #[arg(long)]
+    pub preload: bool,
     /// Skip the dense map (no map.ply, map.pcd, map.ot, map.bt).
     #[arg(long)]
     pub no_map: bool,
@@ -110,6 +115,7 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
         mask,
         deterministic: args.deterministic,
         max_frames: args.max_frames,
+        preload: args.preload,
         dense: (!args.no_map).then(|| DenseSettings {
             mask_dilation: args.mask_dilation,
             insertion: match args.map_insertion {

@@ -58,6 +58,10 @@ pub struct RunConfig {
     pub deterministic: bool,
     /// Use only the first N frames.
     pub max_frames: Option<usize>,
+    /// Read and prepare every frame before tracking starts instead of beside it, so that the
+    /// tracking timings measure the tracker alone (as ORB-SLAM2's examples time it); holds all
+    /// prepared frames in memory (about 2.5 MB each at 512x424).
+    pub preload: bool,
     /// The dense map's parameters; `None` = no dense map.
     pub dense: Option<DenseSettings>,
     /// Sparse-map files: a saved map to start from, where to save the final one.
@@ -167,8 +171,13 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
     // Reading, registration and masking of the next frames run in their own thread while the
     // current one is tracked; frames arrive in order, so results do not depend on timing.
     std::thread::scope(|scope| -> Result<()> {
-        let (sender, receiver) = std::sync::mpsc::sync_channel::<Result<Prepared>>(PREFETCH);
-        scope.spawn(move || {
+        let capacity = if config.preload {
+            total.max(1)
+        } else {
+            PREFETCH
+        };
+        let (sender, receiver) = std::sync::mpsc::sync_channel::<Result<Prepared>>(capacity);
+        let reader = scope.spawn(move || {
             for index in 0..total {
                 let prepared = preparer.prepare(index);
                 let failed = prepared.is_err();
@@ -178,6 +187,9 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
                 }
             }
         });
+        if config.preload && reader.join().is_err() {
+            bail!("internal: the frame reader panicked");
+        }
         for index in 0..total {
             let frame = receiver
                 .recv()

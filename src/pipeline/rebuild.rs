@@ -43,6 +43,7 @@ pub fn run_config_of(run: &Path) -> Result<RunConfig> {
         mask,
         deterministic: json["deterministic"].as_bool().unwrap_or(true),
         max_frames: None,
+        preload: false,
         dense: None,
         map_files: Default::default(),
     })

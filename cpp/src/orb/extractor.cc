@@ -4,10 +4,15 @@
 #include "rdh/orb/fast_grid.h"
 #include "rdh/orb/pyramid.h"
 #include "rdh/orb/quadtree.h"
+#include "rdh/slam/thread_cpu.h"
+
+#include <opencv2/core/utility.hpp>
 
 #include <cmath>
+#include <mutex>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 namespace rdh::orb {
 namespace {
@@ -53,7 +58,8 @@ std::vector<int> level_budgets(const OrbSettings& s) {
   return budgets;
 }
 
-Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings& settings) {
+Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings& settings,
+                     double* cpu_ms_elsewhere) {
   validate(settings);
   if (gray.empty() || gray.type() != CV_8UC1) {
     throw std::invalid_argument("ORB extraction needs a non-empty 8-bit grey image");
@@ -63,40 +69,71 @@ Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings
   const std::vector<cv::Mat> forbidden = build_forbidden_pyramid(mask, levels, kForbiddenRadius);
   const std::vector<double> scales = level_scales(settings.scale_factor, settings.n_levels);
   const std::vector<int> budgets = level_budgets(settings);
+  const std::size_t n = levels.size();
 
-  Features out;
-  out.keypoints.reserve(static_cast<std::size_t>(settings.n_features));
-  out.descriptors.reserve(kDescriptorBytes * static_cast<std::size_t>(settings.n_features));
+  // The levels are independent except for the budget a level passes on, and that depends
+  // only on the candidate counts: FAST and the blur run on the levels in parallel, the
+  // quadtree selection runs in level order, then the descriptors in parallel again. Each
+  // level writes only its own slot, so the result is the same as a sequential pass.
+  const std::thread::id caller = std::this_thread::get_id();
+  std::mutex cpu_mutex;
+  double cpu_elsewhere = 0.0;
+  // Runs `body(level)` for every level on the pool, adding up the CPU time of the parts that
+  // ran on a pool thread rather than the caller's (the caller measures its own thread).
+  const auto levels_on_pool = [&](const auto& body) {
+    cv::parallel_for_(cv::Range(0, static_cast<int>(n)), [&](const cv::Range& range) {
+      const bool elsewhere = std::this_thread::get_id() != caller;
+      const double cpu0 = elsewhere ? slam::thread_cpu_ms() : 0.0;
+      for (int l = range.start; l < range.end; ++l) body(static_cast<std::size_t>(l));
+      if (elsewhere) {
+        const double used = slam::thread_cpu_ms() - cpu0;
+        const std::lock_guard<std::mutex> lock(cpu_mutex);
+        cpu_elsewhere += used;
+      }
+    }, static_cast<double>(n));
+  };
+
+  std::vector<std::vector<cv::KeyPoint>> candidates(n);
+  std::vector<cv::Mat> smoothed(n);
+  levels_on_pool([&](std::size_t i) {
+    candidates[i] = detect_fast_grid(levels[i], forbidden[i], settings.cell_size,
+                                     settings.ini_fast_threshold, settings.min_fast_threshold);
+    if (!candidates[i].empty()) smoothed[i] = smooth_for_descriptor(levels[i]);
+  });
+
+  std::vector<std::vector<cv::KeyPoint>> picked(n);
   std::size_t carry = 0;
-  for (std::size_t l = 0; l < levels.size(); ++l) {
+  for (std::size_t l = 0; l < n; ++l) {
     const std::size_t budget = static_cast<std::size_t>(budgets[l]) + carry;
-    std::vector<cv::KeyPoint> candidates =
-        detect_fast_grid(levels[l], forbidden[l], settings.cell_size, settings.ini_fast_threshold,
-                         settings.min_fast_threshold);
     const cv::Rect area = allowed_bounds(forbidden[l]);
-    const std::vector<cv::KeyPoint> picked = distribute_quadtree(
-        candidates, cv::Rect2f(area.x, area.y, area.width, area.height), budget);
-    carry = budget - picked.size();
-    if (picked.empty()) continue;
+    picked[l] = distribute_quadtree(candidates[l],
+                                    cv::Rect2f(area.x, area.y, area.width, area.height), budget);
+    carry = budget - picked[l].size();
+  }
 
-    const cv::Mat smoothed = smooth_for_descriptor(levels[l]);
-    const float scale = static_cast<float>(scales[l]);
-    for (const auto& kp : picked) {
+  std::vector<std::size_t> first(n + 1, 0);
+  for (std::size_t l = 0; l < n; ++l) first[l + 1] = first[l] + picked[l].size();
+  Features out;
+  out.keypoints.resize(first[n]);
+  out.descriptors.resize(kDescriptorBytes * first[n]);
+  levels_on_pool([&](std::size_t i) {
+    const float scale = static_cast<float>(scales[i]);
+    for (std::size_t j = 0; j < picked[i].size(); ++j) {
+      const cv::KeyPoint& kp = picked[i][j];
       const int x = static_cast<int>(kp.pt.x);
       const int y = static_cast<int>(kp.pt.y);
-      Keypoint k;
+      Keypoint& k = out.keypoints[first[i] + j];
       k.x = kp.pt.x * scale;
       k.y = kp.pt.y * scale;
-      k.level = static_cast<int>(l);
-      k.angle = intensity_centroid_angle(levels[l], x, y);
+      k.level = static_cast<int>(i);
+      k.angle = intensity_centroid_angle(levels[i], x, y);
       k.response = kp.response;
       k.size = static_cast<float>(2 * kPatchRadius + 1) * scale;
-      const std::size_t offset = out.descriptors.size();
-      out.descriptors.resize(offset + kDescriptorBytes);
-      steered_brief(smoothed, x, y, k.angle, out.descriptors.data() + offset);
-      out.keypoints.push_back(k);
+      steered_brief(smoothed[i], x, y, k.angle,
+                    out.descriptors.data() + kDescriptorBytes * (first[i] + j));
     }
-  }
+  });
+  if (cpu_ms_elsewhere != nullptr) *cpu_ms_elsewhere = cpu_elsewhere;
   return out;
 }
 

@@ -2,12 +2,12 @@
 
 #include "rdh/optim/pose_optimizer.h"
 #include "rdh/orb/extractor.h"
+#include "rdh/slam/thread_cpu.h"
 #include "rdh/tracking/projection_search.h"
 #include "rdh/tracking/rgbd_odometry.h"
 
 #include <algorithm>
 #include <chrono>
-#include <ctime>
 #include <map>
 #include <stdexcept>
 #include <utility>
@@ -16,15 +16,10 @@ namespace rdh::tracking {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+using slam::thread_cpu_ms;
 
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-double thread_cpu_ms() {
-  timespec ts{};
-  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0) return 0.0;
-  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
 }
 
 optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, c.cy}; }
@@ -61,7 +56,9 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   const auto t_start = Clock::now();
   const double cpu_start = thread_cpu_ms();
   TrackStats stats;
-  orb::Features extracted = orb::extract_orb(gray, mask, settings_.orb);
+  double extract_cpu_elsewhere = 0.0;
+  orb::Features extracted =
+      orb::extract_orb(gray, mask, settings_.orb, &extract_cpu_elsewhere);
   std::vector<float> z(extracted.keypoints.size());
   for (std::size_t i = 0; i < z.size(); ++i) {
     z[i] = static_cast<float>(depth_at(depth, extracted.keypoints[i].x, extracted.keypoints[i].y,
@@ -75,7 +72,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   stats.n_features = static_cast<int>(current_.features.size());
   for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
   stats.ms_extract = ms_since(t_start);
-  stats.cpu_ms_extract = thread_cpu_ms() - cpu_start;
+  stats.cpu_ms_extract = thread_cpu_ms() - cpu_start + extract_cpu_elsewhere;
 
   std::unique_lock<std::mutex> lock;
   if (map_mutex_ != nullptr) lock = std::unique_lock<std::mutex>(*map_mutex_);
@@ -177,7 +174,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   stats.n_map_points = static_cast<int>(map_.points().size());
   if (stats.n_inliers == 0 && ok) stats.n_inliers = inliers_;
   stats.ms_total = ms_since(t_start);
-  stats.cpu_ms_total = thread_cpu_ms() - cpu_start;
+  stats.cpu_ms_total = thread_cpu_ms() - cpu_start + extract_cpu_elsewhere;
   return stats;
 }
 

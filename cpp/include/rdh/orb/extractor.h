@@ -8,7 +8,7 @@
 // no keypoint's orientation or descriptor patch (including the blur footprint) touches a masked
 // pixel or the image edge. Candidates in masked areas never enter the selection, so the level's
 // budget goes to the unmasked cells; a level that cannot fill its budget passes the remainder
-// to the next level. The result is deterministic.
+// to the next level. The result is deterministic and does not depend on the thread count.
 //
 // Errors: std::invalid_argument for bad settings or images.
 #pragma once
@@ -23,8 +23,11 @@ namespace rdh::orb {
 void validate(const OrbSettings& settings);
 
 /// Extract ORB features from a CV_8UC1 image; `mask` is empty or CV_8UC1 of the same size
-/// (non-zero = masked).
-Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings& settings);
+/// (non-zero = masked). The levels are processed on OpenCV's thread pool; when
+/// `cpu_ms_elsewhere` is given it receives the CPU time spent on threads other than the
+/// caller's, so that the caller's thread CPU time plus it is the extraction's CPU cost.
+Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings& settings,
+                     double* cpu_ms_elsewhere = nullptr);
 
 /// ORB-SLAM2's per-level budget: n_features * (1 - 1/s) / (1 - (1/s)^n) * (1/s)^l, rounded,
 /// the last level taking the remainder.
