@@ -308,7 +308,43 @@ fn check_files(out: &Path) -> Vec<[f32; 3]> {
         ot.occupied_voxels
     );
     assert!(ot.colored_leaves > 0);
+    octomap_tools_read(out, ot.occupied_voxels);
     ply
+}
+
+/// OctoMap's own command-line tools (Debian's octomap-tools, installed by scripts/setup) read
+/// the files: `convert_octree` loads map.ot as a ColorOcTree and writes it as a .bt with the
+/// same occupancy, and `bt2vrml` loads map.bt.
+fn octomap_tools_read(out: &Path, occupied_voxels: u64) {
+    let tool = |name: &str, args: &[&Path]| {
+        let run = Command::new(name).args(args).output().unwrap_or_else(|e| {
+            panic!("{name} (Debian package octomap-tools, see scripts/setup): {e}")
+        });
+        let text = String::from_utf8_lossy(&run.stdout).into_owned()
+            + &String::from_utf8_lossy(&run.stderr);
+        assert!(
+            run.status.success() && !text.contains("ERROR"),
+            "{name}: {text}"
+        );
+        text
+    };
+    let converted = out.join("converted_by_octomap_tools.bt");
+    let text = tool("convert_octree", &[&out.join("map.ot"), &converted]);
+    assert!(text.contains("octree type ColorOcTree"), "{text}");
+    let back = read_octomap_info(&converted).unwrap();
+    assert_eq!(back.tree_type, "OcTree");
+    assert_eq!(
+        back.occupied_voxels, occupied_voxels,
+        "convert_octree keeps the occupancy"
+    );
+    std::fs::remove_file(&converted).unwrap();
+    tool("bt2vrml", &[&out.join("map.bt")]);
+    let vrml = out.join("map.bt.wrl");
+    assert!(
+        std::fs::metadata(&vrml).unwrap().len() > 1000,
+        "bt2vrml wrote {vrml:?}"
+    );
+    std::fs::remove_file(&vrml).unwrap();
 }
 
 #[test]
