@@ -67,8 +67,33 @@ pub enum Command {
     Vocab(vocab::VocabArgs),
 }
 
+/// OpenCV's own variable for the size of its thread pool (the ORB levels run on that pool).
+const OPENCV_THREADS_VAR: &str = "OPENCV_FOR_THREADS_NUM";
+
+/// Apply `OPENCV_FOR_THREADS_NUM` when it is set: Debian's OpenCV runs its pool on TBB, and
+/// that backend does not read the variable itself.
+fn apply_opencv_threads() -> anyhow::Result<()> {
+    use anyhow::Context;
+    let Ok(text) = std::env::var(OPENCV_THREADS_VAR) else {
+        return Ok(());
+    };
+    let threads: i32 = text
+        .trim()
+        .parse()
+        .ok()
+        .filter(|n| *n >= 1)
+        .with_context(|| {
+            format!(
+                "environment variable {OPENCV_THREADS_VAR}={text:?}: expected a thread count >= 1"
+            )
+        })?;
+    opencv::core::set_num_threads(threads)
+        .with_context(|| format!("setting OpenCV's pool to {threads} threads"))
+}
+
 /// Run the parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
+    apply_opencv_threads()?;
     match cli.command {
         Command::Eval(args) => eval::run(&args, cli.quiet),
         Command::Transform(args) => transform::run(&args, cli.quiet),

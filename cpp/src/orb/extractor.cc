@@ -12,7 +12,6 @@
 #include <mutex>
 #include <stdexcept>
 #include <string>
-#include <thread>
 
 namespace rdh::orb {
 namespace {
@@ -59,7 +58,7 @@ std::vector<int> level_budgets(const OrbSettings& s) {
 }
 
 Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings& settings,
-                     double* cpu_ms_elsewhere) {
+                     double* cpu_ms_correction) {
   validate(settings);
   if (gray.empty() || gray.type() != CV_8UC1) {
     throw std::invalid_argument("ORB extraction needs a non-empty 8-bit grey image");
@@ -71,43 +70,60 @@ Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings
   const std::vector<int> budgets = level_budgets(settings);
   const std::size_t n = levels.size();
 
-  // The levels are independent except for the budget a level passes on, and that depends
-  // only on the candidate counts: FAST and the blur run on the levels in parallel, the
-  // quadtree selection runs in level order, then the descriptors in parallel again. Each
-  // level writes only its own slot, so the result is the same as a sequential pass.
-  const std::thread::id caller = std::this_thread::get_id();
+  // The levels are independent except for the budget a level passes on to the next: FAST,
+  // the blur and a first selection run on the levels in parallel, the budgets are then passed
+  // on in level order, then the descriptors run in parallel again. Each level writes only its
+  // own slot, so the result is the same as a sequential pass.
+  // CPU accounting: the caller times its own thread. A pool thread's share of the work is
+  // not in that, and the caller's own time inside a parallel loop includes waiting (the pool
+  // spins before it sleeps). So every loop body times itself, and the correction is the
+  // bodies' CPU time minus the caller's CPU time across the loops.
   std::mutex cpu_mutex;
-  double cpu_elsewhere = 0.0;
-  // Runs `body(level)` for every level on the pool, adding up the CPU time of the parts that
-  // ran on a pool thread rather than the caller's (the caller measures its own thread).
+  double cpu_correction = 0.0;
   const auto levels_on_pool = [&](const auto& body) {
+    const double caller0 = slam::thread_cpu_ms();
     cv::parallel_for_(cv::Range(0, static_cast<int>(n)), [&](const cv::Range& range) {
-      const bool elsewhere = std::this_thread::get_id() != caller;
-      const double cpu0 = elsewhere ? slam::thread_cpu_ms() : 0.0;
-      for (int l = range.start; l < range.end; ++l) body(static_cast<std::size_t>(l));
-      if (elsewhere) {
-        const double used = slam::thread_cpu_ms() - cpu0;
-        const std::lock_guard<std::mutex> lock(cpu_mutex);
-        cpu_elsewhere += used;
+      // A thread waiting inside a nested OpenCV loop may run another level's body; only the
+      // outermost body on a thread is timed, or that time would count twice.
+      static thread_local int depth = 0;
+      struct Nested {
+        Nested() { ++depth; }
+        ~Nested() { --depth; }
+      };
+      const bool outermost = depth == 0;
+      const double cpu0 = outermost ? slam::thread_cpu_ms() : 0.0;
+      {
+        const Nested nested;
+        for (int l = range.start; l < range.end; ++l) body(static_cast<std::size_t>(l));
       }
+      if (!outermost) return;
+      const double used = slam::thread_cpu_ms() - cpu0;
+      const std::lock_guard<std::mutex> lock(cpu_mutex);
+      cpu_correction += used;
     }, static_cast<double>(n));
+    cpu_correction -= slam::thread_cpu_ms() - caller0;
   };
 
   std::vector<std::vector<cv::KeyPoint>> candidates(n);
   std::vector<cv::Mat> smoothed(n);
+  std::vector<std::vector<cv::KeyPoint>> picked(n);
+  const auto select = [&](std::size_t l, std::size_t budget) {
+    const cv::Rect area = allowed_bounds(forbidden[l]);
+    picked[l] = distribute_quadtree(candidates[l],
+                                    cv::Rect2f(area.x, area.y, area.width, area.height), budget);
+  };
+  // Each level's selection is first made with its own budget, as if nothing were passed on
+  // (the common case); a level that does receive a remainder is selected again below.
   levels_on_pool([&](std::size_t i) {
     candidates[i] = detect_fast_grid(levels[i], forbidden[i], settings.cell_size,
                                      settings.ini_fast_threshold, settings.min_fast_threshold);
     if (!candidates[i].empty()) smoothed[i] = smooth_for_descriptor(levels[i]);
+    select(i, static_cast<std::size_t>(budgets[i]));
   });
-
-  std::vector<std::vector<cv::KeyPoint>> picked(n);
   std::size_t carry = 0;
   for (std::size_t l = 0; l < n; ++l) {
     const std::size_t budget = static_cast<std::size_t>(budgets[l]) + carry;
-    const cv::Rect area = allowed_bounds(forbidden[l]);
-    picked[l] = distribute_quadtree(candidates[l],
-                                    cv::Rect2f(area.x, area.y, area.width, area.height), budget);
+    if (carry > 0) select(l, budget);
     carry = budget - picked[l].size();
   }
 
@@ -133,7 +149,7 @@ Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings
                     out.descriptors.data() + kDescriptorBytes * (first[i] + j));
     }
   });
-  if (cpu_ms_elsewhere != nullptr) *cpu_ms_elsewhere = cpu_elsewhere;
+  if (cpu_ms_correction != nullptr) *cpu_ms_correction = cpu_correction;
   return out;
 }
 

@@ -56,9 +56,9 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   const auto t_start = Clock::now();
   const double cpu_start = thread_cpu_ms();
   TrackStats stats;
-  double extract_cpu_elsewhere = 0.0;
+  double extract_cpu_correction = 0.0;
   orb::Features extracted =
-      orb::extract_orb(gray, mask, settings_.orb, &extract_cpu_elsewhere);
+      orb::extract_orb(gray, mask, settings_.orb, &extract_cpu_correction);
   std::vector<float> z(extracted.keypoints.size());
   for (std::size_t i = 0; i < z.size(); ++i) {
     z[i] = static_cast<float>(depth_at(depth, extracted.keypoints[i].x, extracted.keypoints[i].y,
@@ -72,7 +72,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   stats.n_features = static_cast<int>(current_.features.size());
   for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
   stats.ms_extract = ms_since(t_start);
-  stats.cpu_ms_extract = thread_cpu_ms() - cpu_start + extract_cpu_elsewhere;
+  stats.cpu_ms_extract = thread_cpu_ms() - cpu_start + extract_cpu_correction;
 
   std::unique_lock<std::mutex> lock;
   if (map_mutex_ != nullptr) lock = std::unique_lock<std::mutex>(*map_mutex_);
@@ -174,7 +174,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   stats.n_map_points = static_cast<int>(map_.points().size());
   if (stats.n_inliers == 0 && ok) stats.n_inliers = inliers_;
   stats.ms_total = ms_since(t_start);
-  stats.cpu_ms_total = thread_cpu_ms() - cpu_start + extract_cpu_elsewhere;
+  stats.cpu_ms_total = thread_cpu_ms() - cpu_start + extract_cpu_correction;
   return stats;
 }
 

@@ -24,10 +24,11 @@ void validate(const OrbSettings& settings);
 
 /// Extract ORB features from a CV_8UC1 image; `mask` is empty or CV_8UC1 of the same size
 /// (non-zero = masked). The levels are processed on OpenCV's thread pool; when
-/// `cpu_ms_elsewhere` is given it receives the CPU time spent on threads other than the
-/// caller's, so that the caller's thread CPU time plus it is the extraction's CPU cost.
+/// `cpu_ms_correction` is given it receives what to add to the caller's thread CPU time over
+/// the call to get the extraction's CPU cost: the pool threads' work, minus the caller's
+/// waiting for them.
 Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings& settings,
-                     double* cpu_ms_elsewhere = nullptr);
+                     double* cpu_ms_correction = nullptr);
 
 /// ORB-SLAM2's per-level budget: n_features * (1 - 1/s) / (1 - (1/s)^n) * (1/s)^l, rounded,
 /// the last level taking the remainder.
