@@ -10,8 +10,10 @@
 //!   position, always looking at a point 3 m ahead (TUM `*_halfsphere`).
 //! - `Rpy`: rotations about the three axes at an almost fixed position (TUM `*_rpy`).
 //! - `Loop`: a rounded rectangle through the room, the camera looking outwards at the walls at an
-//!   angle to the direction of travel, with a walking bob; it ends where it started, with zero
-//!   speed at both ends.
+//!   angle to the direction of travel, with a walking bob; it ends where it started, at rest at
+//!   both ends. Speed and turn rate change continuously: the walk speeds up and slows down over
+//!   1.5 s, and the heading is the path's tangent averaged over 2 m, so it turns into and out
+//!   of each corner gradually.
 
 use crate::rng::Rng;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -193,14 +195,16 @@ impl CameraPath {
                 outward,
             } => {
                 let length = self.loop_length();
-                let x = (t / self.duration).clamp(0.0, 1.0);
-                let s = length * (x - (TAU * x).sin() / TAU);
-                let (xy, heading) = rounded_rect(center, half, corner, s);
-                let speed = length / self.duration * (1.0 - (TAU * x).cos());
-                // Walking bob at 1.8 steps per second, scaled by the speed.
-                let bob = 0.006 * (speed / 0.6).min(1.0) * (TAU * 1.8 * t).sin();
+                let (s, speed) = walk_progress(t, self.duration, length);
+                let (xy, _) = rounded_rect(center, half, corner, s);
+                let heading = blended_heading(half, corner, s, length);
+                // Walking bob at 1.8 steps per second and a slow sway, both scaled by the speed
+                // so that the camera is at rest, level and at its start pose at both ends.
+                let gait = (speed / 0.6).min(1.0);
+                let bob = 0.006 * gait * (TAU * 1.8 * t).sin();
                 let p = Point3::new(xy[0], xy[1], self.position.z + bob);
-                let q = look(heading - outward, self.pitch, 0.015 * (TAU * 0.9 * t).sin());
+                let roll = 0.015 * gait * (TAU * 0.9 * t).sin();
+                let q = look(heading - outward, self.pitch, roll);
                 (p, q)
             }
         };
@@ -210,6 +214,80 @@ impl CameraPath {
             rotation * UnitQuaternion::from_scaled_axis(dr),
         )
     }
+}
+
+/// Time the loop walk takes to reach full speed from rest, and to stop again, seconds.
+const WALK_RAMP: f64 = 1.5;
+
+/// Arc length over which the loop's heading is averaged, metres. The tangent of the rounded
+/// rectangle turns abruptly at each arc's ends (its curvature steps from 0 to 1/r), so a camera
+/// following it would step from no turn to the full turn rate between two frames, which no
+/// constant-velocity motion model (ORB-SLAM2's, ours) can predict. Averaging the tangent angle
+/// over a window makes the turn rate ramp linearly in and out of each corner (continuous, with a
+/// bounded angular acceleration). With a window longer than the arc (pi/2 r), the peak turn rate
+/// is also lower than v/r: (pi r / 2) / (w r) rad per metre.
+const TURN_BLEND: f64 = 2.0;
+
+/// Arc length walked by time `t` and the speed then, for a walk of `length` metres in
+/// `duration` seconds: from rest, a raised-cosine speed-up over `WALK_RAMP` seconds, a constant
+/// speed, and a mirrored slow-down to rest at `duration`. Speed and acceleration are
+/// continuous; the walk ends exactly at `length`.
+fn walk_progress(t: f64, duration: f64, length: f64) -> (f64, f64) {
+    if duration <= 0.0 {
+        return (length, 0.0);
+    }
+    let x = (t / duration).clamp(0.0, 1.0);
+    // Ramp share of the duration; at 0.5 the plateau vanishes (short sequences).
+    let rho = (WALK_RAMP / duration).min(0.5);
+    // Speed shape h(x) in [0, 1] and its integral H(x); H(1) = 1 - rho.
+    let ramp = |x: f64| {
+        let h = 0.5 * (1.0 - (PI * x / rho).cos());
+        let big_h = 0.5 * x - rho / TAU * (PI * x / rho).sin();
+        (big_h, h)
+    };
+    let (big_h, h) = if x < rho {
+        ramp(x)
+    } else if x > 1.0 - rho {
+        let (big_h, h) = ramp(1.0 - x);
+        (1.0 - rho - big_h, h)
+    } else {
+        (0.5 * rho + (x - rho), 1.0)
+    };
+    let top = length / (duration * (1.0 - rho));
+    (length * big_h / (1.0 - rho), top * h)
+}
+
+/// The rounded rectangle's tangent angle averaged over `TURN_BLEND` metres of arc length around
+/// `s` (unwrapped: 0 at the start, 2 pi at the end). The window stays on the first and last
+/// straight half-sides at the ends, so the blended heading is exactly 0 (mod 2 pi) at both.
+fn blended_heading(half: [f64; 2], r: f64, s: f64, length: f64) -> f64 {
+    let (a, b) = (half[0] - r, half[1] - r);
+    let w = TURN_BLEND.min(2.0 * a).min(length);
+    if w <= 0.0 {
+        return 0.0;
+    }
+    let arc = FRAC_PI_2 * r;
+    // Integral of the unwrapped tangent angle from 0 to u: constant on the straights, slope 1/r
+    // on the arcs; 0 before the start and 2 pi after the end, where the walk's straight
+    // continues.
+    let integral = |u: f64| {
+        let pieces = [a, arc, 2.0 * b, arc, 2.0 * a, arc, 2.0 * b, arc, a];
+        let mut acc = 0.0;
+        let mut at = 0.0;
+        let mut angle = 0.0;
+        for (k, len) in pieces.iter().enumerate() {
+            let slope = if k % 2 == 1 { 1.0 / r } else { 0.0 };
+            let d = (u - at).clamp(0.0, *len);
+            acc += angle * d + 0.5 * slope * d * d;
+            if u <= at + len {
+                return acc;
+            }
+            at += len;
+            angle += slope * len;
+        }
+        acc + TAU * (u - at)
+    };
+    (integral(s + 0.5 * w) - integral(s - 0.5 * w)) / w
 }
 
 /// Position and heading at arc length `s` of a rounded rectangle, counter-clockwise from the
@@ -308,6 +386,60 @@ mod tests {
         assert!((len - path.loop_length()).abs() < 0.3, "{len}");
         let (v, w) = max_rates(&path, 40.0);
         assert!(v < 1.3 && w < 1.6, "speed {v} m/s, turn {w} rad/s");
+    }
+
+    /// A constant-velocity motion model predicts each frame from the last two; what it cannot
+    /// predict is the change of velocity between frames. At the loop preset's fastest (600
+    /// frames, 20 s, 30 fps) that change must stay small: the turn rate ramps into and out of
+    /// the corners, the speed into and out of the walk.
+    #[test]
+    fn loop_speed_and_turn_rate_change_continuously() {
+        let motion = Motion::Loop {
+            center: [5.0, 4.0],
+            half: [3.4, 2.4],
+            corner: 1.0,
+            outward: 0.95,
+        };
+        let (frames, dt) = (600usize, 1.0 / 30.0);
+        let duration = (frames - 1) as f64 * dt;
+        let path = CameraPath::new(
+            motion,
+            Point3::new(0.0, 0.0, 1.4),
+            0.0,
+            -0.2,
+            1.0,
+            duration,
+            1,
+        );
+        let poses: Vec<Pose> = (0..frames)
+            .map(|i| path.world_from_cam(i as f64 * dt))
+            .collect();
+        // Velocities between consecutive frames (translation, rotation as a scaled axis).
+        let vel: Vec<(Vector3<f64>, Vector3<f64>)> = poses
+            .windows(2)
+            .map(|p| {
+                let d = p[0].inverse() * p[1];
+                (
+                    (p[1].translation.vector - p[0].translation.vector) / dt,
+                    d.rotation.scaled_axis() / dt,
+                )
+            })
+            .collect();
+        let (mut dv, mut dw, mut w_max) = (0.0f64, 0.0f64, 0.0f64);
+        for p in vel.windows(2) {
+            dv = dv.max((p[1].0 - p[0].0).norm());
+            dw = dw.max((p[1].1 - p[0].1).norm());
+            w_max = w_max.max(p[1].1.norm());
+        }
+        eprintln!("loop at 600 frames: turn rate up to {w_max:.3} rad/s, changing by {dw:.3} rad/s and speed by {dv:.3} m/s between frames");
+        // Walking bob and handheld shake included; a tangent-following heading's turn rate
+        // steps by v/r (1 to 2 rad/s here) at the ends of each corner.
+        assert!(dw < 0.15, "turn rate changes by {dw} rad/s between frames");
+        assert!(dv < 0.15, "speed changes by {dv} m/s between frames");
+        assert!(w_max < 1.2, "turn rate {w_max} rad/s");
+        let (a, b) = (poses[0], poses[frames - 1]);
+        assert!((a.translation.vector - b.translation.vector).norm() < 0.005);
+        assert!(a.rotation.angle_to(&b.rotation) < 0.01);
     }
 
     #[test]

@@ -374,8 +374,14 @@ impl World {
             return Err(SynthError::Config("the rig has no thermal camera".into()));
         };
         let preset = config.preset;
-        let duration = config.frames as f64 / config.timing.fps;
         let is_loop = preset == Preset::Loop;
+        // The loop ends at the last frame's timestamp, so that frame is back at the first
+        // frame's pose.
+        let duration = if is_loop {
+            config.frames.saturating_sub(1) as f64 / config.timing.fps
+        } else {
+            config.frames as f64 / config.timing.fps
+        };
         let size = if is_loop {
             [10.0, 8.0, 3.0]
         } else {
