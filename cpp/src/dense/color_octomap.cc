@@ -383,7 +383,18 @@ void ColorOctomapBuilder::write_bt(const std::string& path) {
     occupancy.readBinaryData(data);
     if (!data) throw std::runtime_error("octomap: converting the ColorOcTree to an OcTree failed");
   }
-  write_file(path, "binary OcTree", [&occupancy](std::ostream& s) { return occupancy.writeBinary(s); });
+  // OcTree::writeBinary would do the same, but Debian's liboctomap is built with its debug
+  // output on and prints " done." to stderr from it, which --quiet must not show.
+  occupancy.toMaxLikelihood();
+  occupancy.prune();
+  write_file(path, "binary OcTree", [&occupancy](std::ostream& s) {
+    s << "# Octomap OcTree binary file\n"
+      << "# (feel free to add / change comments, but leave the first line as it is!)\n#\n"
+      << "id " << occupancy.getTreeType() << "\nsize " << occupancy.size()
+      << "\nres " << occupancy.getResolution() << "\ndata\n";
+    occupancy.writeBinaryData(s);
+    return static_cast<bool>(s);
+  });
 }
 
 OctreeStats read_octree_stats(const std::string& path) {
