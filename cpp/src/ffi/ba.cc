@@ -12,18 +12,6 @@
 #include <vector>
 
 namespace rdh::ffi {
-namespace {
-
-JacobianCheck to_check(const rdh::optim::JacobianComparison& c, int residuals) {
-  JacobianCheck out;
-  out.max_abs_error = c.max_abs_error;
-  out.relative_error = c.relative_error;
-  out.residual_difference = c.residual_difference;
-  out.residuals = static_cast<std::size_t>(residuals);
-  return out;
-}
-
-}  // namespace
 
 BaResult bundle_adjust(rust::Slice<const BaPose> poses, rust::Slice<const Vec3> points_in_world,
                        rust::Slice<const BaObservation> observations, const PinholeParams& camera,

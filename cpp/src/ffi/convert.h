@@ -2,6 +2,7 @@
 // shared by the adapters. Private to cpp/src/ffi; include after "rdhslam/src/ffi.rs.h".
 #pragma once
 
+#include "rdh/optim/jacobian_check.h"
 #include "rdh/optim/pose_optimizer.h"
 #include "rdh/orb/types.h"
 #include "rdhslam/src/ffi.rs.h"
@@ -30,6 +31,16 @@ inline PoseVector from_pose(const rdh::optim::PoseVector& p) {
   PoseVector out;
   out.angle_axis = {p[0], p[1], p[2]};
   out.translation = {p[3], p[4], p[5]};
+  return out;
+}
+
+/// One block's derivative check; `residuals` is the cost's residual count.
+inline JacobianCheck to_check(const rdh::optim::JacobianComparison& c, int residuals) {
+  JacobianCheck out;
+  out.max_abs_error = c.max_abs_error;
+  out.relative_error = c.relative_error;
+  out.residual_difference = c.residual_difference;
+  out.residuals = static_cast<std::size_t>(residuals);
   return out;
 }
 

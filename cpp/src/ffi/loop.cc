@@ -14,18 +14,6 @@
 #include <vector>
 
 namespace rdh::ffi {
-namespace {
-
-JacobianCheck to_check(const rdh::optim::JacobianComparison& c, int residuals) {
-  JacobianCheck out;
-  out.max_abs_error = c.max_abs_error;
-  out.relative_error = c.relative_error;
-  out.residual_difference = c.residual_difference;
-  out.residuals = static_cast<std::size_t>(residuals);
-  return out;
-}
-
-}  // namespace
 
 void configure_loop_closing(SlamSystem& system, const LoopClosingSettings& settings) {
   guarded("configure_loop_closing", [&] {

@@ -71,12 +71,7 @@ JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
     const auto p = to_pose(pose);
     const auto c = rdh::optim::compare_jacobians(*analytic, *numeric,
                                                  std::vector<double>(p.begin(), p.end()));
-    JacobianCheck out;
-    out.max_abs_error = c.max_abs_error;
-    out.relative_error = c.relative_error;
-    out.residual_difference = c.residual_difference;
-    out.residuals = static_cast<std::size_t>(analytic->num_residuals());
-    return out;
+    return to_check(c, analytic->num_residuals());
   });
 }
 
