@@ -1,5 +1,7 @@
 #include "rdh/loop/global_ba.h"
 
+#include "rdh/map/ba_problem.h"
+
 #include <map>
 
 namespace rdh::loop {
@@ -9,13 +11,10 @@ GlobalBaProblem gather_global_ba(const map::Map& map) {
   std::map<map::Id, std::size_t> pose_index;
   for (const auto& [id, kf] : map.keyframes()) {
     if (kf.bad) continue;
-    optim::BaPose pose;
-    pose.cam_from_world = map::to_pose_vector(kf.cam_from_world);
-    // The first good keyframe holds the gauge.
-    pose.fixed = p.poses.empty();
     pose_index[id] = p.poses.size();
     p.keyframes.push_back(id);
-    p.poses.push_back(pose);
+    // The first good keyframe holds the gauge.
+    p.poses.push_back(map::ba_pose(kf, p.poses.empty()));
   }
   for (const auto& [pid, mp] : map.points()) {
     const std::size_t point = p.positions.size();
@@ -23,17 +22,8 @@ GlobalBaProblem gather_global_ba(const map::Map& map) {
     for (const auto& [kf_id, index] : mp.observations) {
       const auto it = pose_index.find(kf_id);
       if (it == pose_index.end()) continue;
-      const auto& f = map.keyframe(kf_id)->features;
-      optim::BaObservation o;
-      o.pose = it->second;
-      o.point = point;
-      o.pixel = {f.keys[index].x, f.keys[index].y};
-      o.sigma = f.scales[static_cast<std::size_t>(f.keys[index].level)];
-      if (f.u_right[index] >= 0) {
-        o.stereo = true;
-        o.u_right = f.u_right[index];
-      }
-      p.observations.push_back(o);
+      p.observations.push_back(
+          map::ba_observation(*map.keyframe(kf_id), index, it->second, point));
       any = true;
     }
     if (!any) continue;

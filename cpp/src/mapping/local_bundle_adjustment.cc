@@ -2,6 +2,7 @@
 // structs to rdh::optim::bundle_adjust, writes the result back and drops outlier observations.
 #include "rdh/mapping/local_mapping.h"
 
+#include "rdh/map/ba_problem.h"
 #include "rdh/optim/bundle_adjustment.h"
 
 #include <chrono>
@@ -19,12 +20,9 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe) {
   std::vector<optim::BaPose> poses;
   std::size_t n_free = 0;
   for (map::Id id : local) {
-    optim::BaPose p;
-    p.cam_from_world = map::to_pose_vector(map_.keyframe(id)->cam_from_world);
-    p.fixed = id == first;
-    n_free += p.fixed ? 0 : 1;
+    n_free += id == first ? 0 : 1;
     pose_index[id] = poses.size();
-    poses.push_back(p);
+    poses.push_back(map::ba_pose(*map_.keyframe(id), id == first));
   }
   if (n_free == 0) return;
   std::map<map::Id, std::size_t> point_index;
@@ -48,23 +46,10 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe) {
       auto it = pose_index.find(kf_id);
       if (it == pose_index.end()) {
         // A keyframe that sees local points but is not local holds the gauge.
-        optim::BaPose p;
-        p.cam_from_world = map::to_pose_vector(kf->cam_from_world);
-        p.fixed = true;
         it = pose_index.emplace(kf_id, poses.size()).first;
-        poses.push_back(p);
+        poses.push_back(map::ba_pose(*kf, true));
       }
-      const auto& f = kf->features;
-      optim::BaObservation o;
-      o.pose = it->second;
-      o.point = k;
-      o.pixel = {f.keys[index].x, f.keys[index].y};
-      o.sigma = f.scales[static_cast<std::size_t>(f.keys[index].level)];
-      if (f.u_right[index] >= 0) {
-        o.stereo = true;
-        o.u_right = f.u_right[index];
-      }
-      observations.push_back(o);
+      observations.push_back(map::ba_observation(*kf, index, it->second, k));
       observation_ids.emplace_back(point_ids[k], kf_id);
     }
   }
