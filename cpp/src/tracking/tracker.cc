@@ -122,9 +122,14 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
       // can pass the last-frame matching with a few chance matches and then leave too few
       // local-map inliers. The reference keyframe (descriptor matching and PnP RANSAC, which do
       // not depend on the prediction) gets a second try before the frame counts as lost.
-      if (!ok && stats.method == 1 && track_reference_keyframe(stats)) {
-        stats.method = 2;
-        ok = track_local_map(stats);
+      // The failed attempt is undone first: its pose was wrong, so what it counted as seen
+      // and found in the map points is too.
+      if (!ok && stats.method == 1) {
+        undo_local_map();
+        if (track_reference_keyframe(stats)) {
+          stats.method = 2;
+          ok = track_local_map(stats);
+        }
       }
       stats.ms_local_map = ms_since(t1);
     }
@@ -289,6 +294,18 @@ bool Tracker::track_reference_keyframe(TrackStats& stats) {
 }
 
 void Tracker::update_local_map() {
+  // Nothing of this attempt has touched the map yet: save what it may change.
+  auto& undo = local_map_undo_;
+  undo.reference = reference_;
+  undo.keyframe_marks.clear();
+  undo.points.clear();
+  const auto save_point = [&undo](const map::MapPoint& mp) {
+    undo.points.push_back(
+        {mp.id, mp.visible, mp.found, mp.last_frame_seen, mp.track_reference_frame});
+  };
+  for (map::Id pid : current_.points) {
+    if (const map::MapPoint* mp = map_.point(pid)) save_point(*mp);
+  }
   // Keyframes that see the frame's points, by how many they see.
   std::map<map::Id, int> counts;
   for (map::Id pid : current_.points) {
@@ -307,12 +324,14 @@ void Tracker::update_local_map() {
       best = id;
     }
     local_keyframes_.push_back(id);
+    undo.keyframe_marks.emplace_back(id, kf->track_reference_frame);
     kf->track_reference_frame = current_.index;
   }
   const std::size_t direct = local_keyframes_.size();
   const auto add = [&](map::Id id) {
     map::KeyFrame* kf = map_.keyframe(id);
     if (kf == nullptr || kf->bad || kf->track_reference_frame == current_.index) return;
+    undo.keyframe_marks.emplace_back(id, kf->track_reference_frame);
     kf->track_reference_frame = current_.index;
     local_keyframes_.push_back(id);
   };
@@ -332,10 +351,31 @@ void Tracker::update_local_map() {
     for (map::Id pid : map_.keyframe(id)->points) {
       map::MapPoint* mp = map_.point(pid);
       if (mp == nullptr || mp->track_reference_frame == current_.index) continue;
+      save_point(*mp);
       mp->track_reference_frame = current_.index;
       local_points_.push_back(pid);
     }
   }
+}
+
+void Tracker::undo_local_map() {
+  auto& undo = local_map_undo_;
+  // Newest first: a point saved twice (a frame point that is also a local point) ends with its
+  // first, untouched state.
+  for (auto it = undo.points.rbegin(); it != undo.points.rend(); ++it) {
+    map::MapPoint* mp = map_.point(it->id);
+    if (mp == nullptr) continue;
+    mp->visible = it->visible;
+    mp->found = it->found;
+    mp->last_frame_seen = it->last_frame_seen;
+    mp->track_reference_frame = it->track_reference_frame;
+  }
+  for (auto it = undo.keyframe_marks.rbegin(); it != undo.keyframe_marks.rend(); ++it) {
+    if (map::KeyFrame* kf = map_.keyframe(it->first)) kf->track_reference_frame = it->second;
+  }
+  reference_ = undo.reference;
+  undo.keyframe_marks.clear();
+  undo.points.clear();
 }
 
 bool Tracker::track_local_map(TrackStats& stats) {

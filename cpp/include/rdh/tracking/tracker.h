@@ -27,6 +27,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <utility>
 #include <vector>
 
 namespace rdh::tracking {
@@ -124,6 +125,8 @@ class Tracker {
   int optimise_pose();
   void drop_outliers();
   void update_local_map();
+  /// Put back what the last local-map attempt changed (see LocalMapUndo).
+  void undo_local_map();
 
   slam::SlamSettings settings_;
   map::Map& map_;
@@ -144,6 +147,24 @@ class Tracker {
   int inliers_ = 0;
   std::vector<map::Id> local_keyframes_;
   std::vector<map::Id> local_points_;
+  /// What a local-map attempt changes outside the frame, saved as it was before: the
+  /// reference keyframe, the keyframes' and points' per-frame marks and the points' visible
+  /// and found counters. A failed attempt that the reference keyframe retries is undone, so
+  /// the points' found ratio (which local mapping culls by) counts only the accepted pose, and
+  /// the retry's local map is not cut short by the failed attempt's marks.
+  struct LocalMapUndo {
+    struct Point {
+      map::Id id = map::kNone;
+      int visible = 0;
+      int found = 0;
+      long last_frame_seen = -1;
+      long track_reference_frame = -1;
+    };
+    map::Id reference = map::kNone;
+    std::vector<std::pair<map::Id, long>> keyframe_marks;
+    std::vector<Point> points;
+  };
+  LocalMapUndo local_map_undo_;
   std::vector<FrameRecord> records_;
   /// Localisation only (a loaded map kept fixed): no keyframes.
   bool localisation_only_ = false;
