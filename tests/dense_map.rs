@@ -7,6 +7,9 @@
 //! is moved there with the first keyframe's true pose.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::{rdhslam, run_json, synth, BIN};
 use nalgebra::Point3;
 use rdh_synth::people::PartShape;
 use rdhslam::core::sequence::{read_depth_png, read_gray_png};
@@ -18,21 +21,6 @@ use rdhslam::slam::read_octomap_info;
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
 use std::process::Command;
-
-const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
-
-fn rdhslam(args: &[&str]) {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "rdhslam {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn run_json(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
-}
 
 /// The header (up to and including `end` line) and the body of a binary point file.
 fn split_header<'a>(bytes: &'a [u8], end: &str) -> (String, &'a [u8]) {
@@ -318,17 +306,7 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("crowded");
     let s = seq.to_str().unwrap();
-    rdhslam(&[
-        "synth",
-        s,
-        "--preset",
-        "crowded",
-        "--rig",
-        "wide_thermal",
-        "--frames",
-        "60",
-        "-q",
-    ]);
+    synth(&seq, "crowded", 60, &["--rig", "wide_thermal"]);
     let masked = dir.path().join("masked");
     let plain = dir.path().join("plain");
     rdhslam(&["run", s, masked.to_str().unwrap(), "--deterministic", "-q"]);

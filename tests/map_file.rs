@@ -6,30 +6,14 @@
 //! error naming the file and the problem.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use rdhslam::core::tum::read_tum;
+mod common;
+
+use common::{ate, rdhslam, run_json, synth, BIN};
 use rdhslam::core::Rig;
-use rdhslam::eval::{ape, AlignMode, ApeOptions};
 use rdhslam::pipeline::settings::RunSettings;
 use rdhslam::slam::{Pinhole, SlamSettings, SlamSystem, TrainOptions, Vocabulary};
 use std::path::Path;
 use std::process::Command;
-
-const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
-
-fn rdhslam(args: &[&str]) {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "rdhslam {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn synth(dir: &Path, frames: usize) {
-    let n = frames.to_string();
-    let d = dir.to_str().unwrap();
-    rdhslam(&["synth", d, "--preset", "static", "--frames", &n, "-q"]);
-}
 
 /// Deterministic run without the dense map, plus `extra` arguments.
 fn run(seq: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
@@ -41,22 +25,7 @@ fn run(seq: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
         ]
         .concat(),
     );
-    serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
-}
-
-/// SE(3)-aligned ATE RMSE (m) and associated poses of a run.
-fn ate(seq: &Path, out: &Path) -> (f64, usize) {
-    let options = ApeOptions {
-        align: AlignMode::Se3,
-        ..ApeOptions::default()
-    };
-    let r = ape(
-        &read_tum(&seq.join("groundtruth.txt")).unwrap(),
-        &read_tum(&out.join("CameraTrajectory.txt")).unwrap(),
-        &options,
-    )
-    .unwrap();
-    (r.stats.rmse, r.num_associated)
+    run_json(out)
 }
 
 fn frames(run: &serde_json::Value) -> Vec<serde_json::Value> {
@@ -75,7 +44,7 @@ fn saved_map_reloads_and_localises_within_10_percent_of_the_original_ate() {
     const FRAMES: usize = 80;
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("static");
-    synth(&seq, FRAMES);
+    synth(&seq, "static", FRAMES, &[]);
     let maps = dir.path().join("maps");
     std::fs::create_dir_all(&maps).unwrap();
     let full_map = maps.join("full.rdhmap");
@@ -251,7 +220,7 @@ impl Loader {
 fn damaged_foreign_or_mismatching_map_files_are_refused_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("static");
-    synth(&seq, 12);
+    synth(&seq, "static", 12, &[]);
     let map = dir.path().join("map.rdhmap");
     run(
         &seq,

@@ -9,15 +9,16 @@
 //! must agree with the ground truth; in deterministic and in threaded mode.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::{rdhslam, run_json, se3_ape, synth, BIN};
 use rdhslam::core::sequence::{write_depth_png, write_gray_png, write_rgb_png};
 use rdhslam::core::tum::{read_tum, write_tum};
 use rdhslam::core::{Image, StampedPose, Trajectory};
-use rdhslam::eval::{ape, AlignMode, ApeOptions};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
 /// Frames rendered, at this rate.
 const FRAMES: usize = 150;
 const FPS: &str = "10";
@@ -32,15 +33,6 @@ const RETURN: std::ops::Range<usize> = 56..76;
 const PLACE_RADIUS: f64 = 0.25;
 /// ... and made from an original frame this long before the gap (not a recent keyframe).
 const LONG_AGO: usize = 60;
-
-fn rdhslam(args: &[&str]) {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "rdhslam {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
 
 /// `(timestamp, absolute path)` of a sequence list.
 fn read_list(seq: &Path, name: &str) -> Vec<(f64, String)> {
@@ -140,8 +132,7 @@ fn check_relocalisation(
     } else {
         "threaded"
     };
-    let run: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let run = run_json(out);
     let frames = run["per_frame"].as_array().unwrap();
     assert_eq!(frames.len(), plan.len());
     let state = |j: usize| frames[j]["slam"]["state"].as_str().unwrap().to_owned();
@@ -182,16 +173,7 @@ fn check_relocalisation(
     let after_ok = (recovered..plan.len()).all(|j| state(j) == "Ok");
 
     // ATE of the whole run (SE(3)-aligned), and over the recovered frames alone.
-    let options = ApeOptions {
-        align: AlignMode::Se3,
-        ..ApeOptions::default()
-    };
-    let r = ape(
-        &read_tum(&cut.join("groundtruth.txt")).unwrap(),
-        &read_tum(&out.join("CameraTrajectory.txt")).unwrap(),
-        &options,
-    )
-    .unwrap();
+    let r = se3_ape(cut, out);
     let t_back = stamps[BACK] - 1e-6;
     let late: Vec<f64> = r
         .errors
@@ -251,11 +233,7 @@ fn check_relocalisation(
 fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("static");
-    let s = seq.to_str().unwrap();
-    let n = FRAMES.to_string();
-    rdhslam(&[
-        "synth", s, "--preset", "static", "--frames", &n, "--fps", FPS, "-q",
-    ]);
+    synth(&seq, "static", FRAMES, &["--fps", FPS]);
     // Every frame, 6 blank frames, then original frames 56..76 again: a jump back by 7-9 s.
     let mut plan: Vec<Option<usize>> = (0..GAP).map(Some).collect();
     plan.extend(std::iter::repeat_n(None, BACK - GAP));

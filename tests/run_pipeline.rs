@@ -3,50 +3,15 @@
 //! frames, evaluated with SE(3)-aligned ATE.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::{ate, rdhslam, run_json, synth, BIN};
 use rdhslam::core::real_data::require_shared_data_dir;
-use rdhslam::core::tum::read_tum;
 use rdhslam::core::{Distortion, PinholeCamera, Pose, Rig};
-use rdhslam::eval::{ape, AlignMode, ApeOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
-const FRAMES: &str = "100";
-
-fn rdhslam(args: &[&str]) -> std::process::Output {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "rdhslam {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn synth(dir: &Path, preset: &str) {
-    rdhslam(&[
-        "synth",
-        dir.to_str().unwrap(),
-        "--preset",
-        preset,
-        "--frames",
-        FRAMES,
-        "-q",
-    ]);
-}
-
-fn ate(gt: &Path, est: &Path) -> (f64, usize) {
-    let options = ApeOptions {
-        align: AlignMode::Se3,
-        ..ApeOptions::default()
-    };
-    let r = ape(&read_tum(gt).unwrap(), &read_tum(est).unwrap(), &options).unwrap();
-    (r.stats.rmse, r.num_associated)
-}
-
-fn run_json(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
-}
+const FRAMES: usize = 100;
 
 /// ATE of deterministic runs of `seq` with the thermal mask and without (`--no-map`):
 /// (masked RMSE, masked poses, unmasked RMSE, unmasked poses, the masked run's folder).
@@ -57,9 +22,8 @@ fn masked_and_plain_ate(seq: &Path, dir: &Path) -> (f64, usize, f64, usize, Path
     rdhslam(&[&["run", s, masked.to_str().unwrap()][..], &common].concat());
     let p = plain.to_str().unwrap();
     rdhslam(&[&["run", s, p, "--no-thermal-mask"][..], &common].concat());
-    let gt = seq.join("groundtruth.txt");
-    let (m, nm) = ate(&gt, &masked.join("CameraTrajectory.txt"));
-    let (u, nu) = ate(&gt, &plain.join("CameraTrajectory.txt"));
+    let (m, nm) = ate(seq, &masked);
+    let (u, nu) = ate(seq, &plain);
     (m, nm, u, nu, masked)
 }
 
@@ -77,7 +41,7 @@ fn person_share(out: &Path) -> f64 {
 fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("static");
-    synth(&seq, "static");
+    synth(&seq, "static", FRAMES, &[]);
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     rdhslam(&[
         "run",
@@ -86,10 +50,7 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
         "--deterministic",
         "-q",
     ]);
-    let (rmse, n) = ate(
-        &seq.join("groundtruth.txt"),
-        &a.join("CameraTrajectory.txt"),
-    );
+    let (rmse, n) = ate(&seq, &a);
     let j = run_json(&a);
     println!(
         "static: ATE RMSE {:.2} cm over {n} frames, {} keyframes, tracking median {:.1} ms",
@@ -124,10 +85,7 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
 fn assert_walking_preset(preset: &str, rig: &str) {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join(preset);
-    let s = seq.to_str().unwrap();
-    rdhslam(&[
-        "synth", s, "--preset", preset, "--rig", rig, "--frames", FRAMES, "-q",
-    ]);
+    synth(&seq, preset, FRAMES, &["--rig", rig]);
     let (m, nm, p, np, masked) = masked_and_plain_ate(&seq, dir.path());
     println!(
         "{preset} ({rig} rig): masked ATE {:.2} cm ({nm} frames, mask person share {:.1}%), \
@@ -163,18 +121,7 @@ fn crowded_people_near_the_camera_thermal_mask_within_2_5_cm_and_5x_better_than_
     // wide-thermal rig sees all of them (the paper's narrow thermal view sees only the centre).
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("crowded");
-    let s = seq.to_str().unwrap();
-    rdhslam(&[
-        "synth",
-        s,
-        "--preset",
-        "crowded",
-        "--rig",
-        "wide_thermal",
-        "--frames",
-        "90",
-        "-q",
-    ]);
+    synth(&seq, "crowded", 90, &["--rig", "wide_thermal"]);
     let (m, nm, u, nu, masked) = masked_and_plain_ate(&seq, dir.path());
     println!(
         "crowded (wide thermal): masked ATE {:.2} cm ({nm}/90 tracked, person share {:.1}%), \
@@ -233,10 +180,7 @@ fn seven_scenes_through_the_cli_tracks_all_frames_within_3_cm() {
     rdhslam(&[&args[..], &["--no-thermal-mask", "-q"]].concat());
     // The dense map of a real run: written and non-empty.
     assert!(std::fs::metadata(out.join("map.ply")).unwrap().len() > 1000);
-    let (rmse, n) = ate(
-        &root.join("groundtruth.txt"),
-        &out.join("CameraTrajectory.txt"),
-    );
+    let (rmse, n) = ate(&root, &out);
     println!(
         "7-Scenes via CLI: ATE RMSE {:.2} cm over {n} frames",
         rmse * 100.0

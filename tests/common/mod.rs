@@ -40,3 +40,60 @@ pub fn to_gray(rgb: &[u8]) -> Vec<u8> {
         .map(|p| ((299 * p[0] as u32 + 587 * p[1] as u32 + 114 * p[2] as u32 + 500) / 1000) as u8)
         .collect()
 }
+
+// --- The CLI end to end: shared by the tests that run `rdhslam` as a user would ---
+
+/// The CLI under test, as Cargo built it for the integration tests.
+pub const BIN: &str = env!("CARGO_BIN_EXE_rdhslam");
+
+/// Run the CLI; a failure fails the test with the CLI's own error.
+pub fn rdhslam(args: &[&str]) -> std::process::Output {
+    let out = std::process::Command::new(BIN).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "rdhslam {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Render `frames` frames of a synthetic preset into `dir` (`rdhslam synth`), plus `extra`
+/// arguments (a rig, a frame rate).
+pub fn synth(dir: &std::path::Path, preset: &str, frames: usize, extra: &[&str]) {
+    let (d, n) = (dir.to_str().unwrap(), frames.to_string());
+    rdhslam(
+        &[
+            &["synth", d, "--preset", preset, "--frames", &n, "-q"][..],
+            extra,
+        ]
+        .concat(),
+    );
+}
+
+/// The run.json a run wrote into `out`.
+pub fn run_json(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
+}
+
+/// The SE(3)-aligned APE of the run in `out` against the ground truth of the sequence in
+/// `seq`.
+pub fn se3_ape(seq: &std::path::Path, out: &std::path::Path) -> rdhslam::eval::ApeResult {
+    use rdhslam::core::tum::read_tum;
+    use rdhslam::eval::{ape, AlignMode, ApeOptions};
+    let options = ApeOptions {
+        align: AlignMode::Se3,
+        ..ApeOptions::default()
+    };
+    ape(
+        &read_tum(&seq.join("groundtruth.txt")).unwrap(),
+        &read_tum(&out.join("CameraTrajectory.txt")).unwrap(),
+        &options,
+    )
+    .unwrap()
+}
+
+/// SE(3)-aligned ATE RMSE (m) and the associated poses (see `se3_ape`).
+pub fn ate(seq: &std::path::Path, out: &std::path::Path) -> (f64, usize) {
+    let r = se3_ape(seq, out);
+    (r.stats.rmse, r.num_associated)
+}
