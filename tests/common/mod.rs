@@ -1,7 +1,8 @@
 //! Helpers shared by the integration tests.
 
-// Each test binary compiles this module and uses only part of it.
-#![allow(dead_code)]
+// Each test binary compiles this module and uses only part of it; a failed unwrap is a failed
+// test, also in the binaries that do not allow unwrap crate-wide.
+#![allow(dead_code, clippy::unwrap_used)]
 
 /// SplitMix64: a tiny deterministic generator for synthetic test data.
 pub struct Rng(pub u64);
