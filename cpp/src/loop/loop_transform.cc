@@ -2,7 +2,6 @@
 // loop side's world (see rdh/loop/loop_closing.h).
 #include "rdh/loop/loop_closing.h"
 #include "rdh/loop/se3_ransac.h"
-#include "rdh/optim/pose_optimizer.h"
 #include "rdh/tracking/bow_matching.h"
 #include "rdh/tracking/frame.h"
 #include "rdh/tracking/projection_search.h"
@@ -23,36 +22,11 @@ constexpr long kLoopSearchMarker = -7;
 /// inliers.
 int optimise_against_matches(tracking::Frame& f, const map::Map& map,
                              const map::FeatureCamera& camera) {
-  std::vector<optim::PoseObservation> obs;
-  std::vector<std::size_t> index;
-  const auto& feats = f.features;
+  const int inliers = f.optimise_pose(map, camera);
   for (std::size_t i = 0; i < f.points.size(); ++i) {
-    const map::MapPoint* mp = map.point(f.points[i]);
-    if (mp == nullptr) {
-      f.points[i] = map::kNone;
-      continue;
-    }
-    optim::PoseObservation o;
-    o.point_in_world = mp->position;
-    o.pixel = {feats.keys[i].x, feats.keys[i].y};
-    o.sigma = feats.scales[static_cast<std::size_t>(feats.keys[i].level)];
-    if (feats.u_right[i] >= 0) {
-      o.stereo = true;
-      o.u_right = feats.u_right[i];
-    }
-    obs.push_back(o);
-    index.push_back(i);
+    if (f.outlier[i]) f.points[i] = map::kNone;
   }
-  if (obs.size() < 3) return 0;
-  optim::PoseOptimSettings ps;
-  ps.bf = camera.bf;
-  const auto r = optim::optimize_pose(obs, {camera.fx, camera.fy, camera.cx, camera.cy},
-                                      map::to_pose_vector(f.cam_from_world), ps);
-  f.cam_from_world = map::from_pose_vector(r.cam_from_world);
-  for (std::size_t k = 0; k < index.size(); ++k) {
-    if (!r.inliers[k]) f.points[index[k]] = map::kNone;
-  }
-  return r.n_inliers;
+  return inliers;
 }
 
 }  // namespace

@@ -208,36 +208,7 @@ bool Tracker::initialise() {
   return true;
 }
 
-int Tracker::optimise_pose() {
-  std::vector<optim::PoseObservation> obs;
-  std::vector<std::size_t> index;
-  const auto& f = current_.features;
-  for (std::size_t i = 0; i < current_.points.size(); ++i) {
-    const map::MapPoint* mp = map_.point(current_.points[i]);
-    if (mp == nullptr) {
-      current_.points[i] = map::kNone;
-      continue;
-    }
-    optim::PoseObservation o;
-    o.point_in_world = mp->position;
-    o.pixel = {f.keys[i].x, f.keys[i].y};
-    o.sigma = f.scales[static_cast<std::size_t>(f.keys[i].level)];
-    if (f.u_right[i] >= 0) {
-      o.stereo = true;
-      o.u_right = f.u_right[i];
-    }
-    obs.push_back(o);
-    index.push_back(i);
-  }
-  if (obs.size() < 3) return 0;
-  optim::PoseOptimSettings ps;
-  ps.bf = settings_.camera.bf;
-  const auto r = optim::optimize_pose(obs, pinhole(settings_.camera),
-                                      map::to_pose_vector(current_.cam_from_world), ps);
-  current_.cam_from_world = map::from_pose_vector(r.cam_from_world);
-  for (std::size_t k = 0; k < index.size(); ++k) current_.outlier[index[k]] = !r.inliers[k];
-  return r.n_inliers;
-}
+int Tracker::optimise_pose() { return current_.optimise_pose(map_, settings_.camera); }
 
 void Tracker::drop_outliers() {
   for (std::size_t i = 0; i < current_.points.size(); ++i) {

@@ -22,6 +22,10 @@ struct Frame {
   int matched_inliers() const;
   /// Forget all matches.
   void clear_matches();
+  /// Optimise `cam_from_world` against the matched points (Ceres, Huber, chi-square rounds):
+  /// matches whose point has left the map are dropped, each other match's `outlier` flag is
+  /// set from the result. Returns the inliers (0, pose unchanged, with fewer than 3 matches).
+  int optimise_pose(const map::Map& map, const map::FeatureCamera& camera);
 };
 
 }  // namespace rdh::tracking
