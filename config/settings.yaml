@@ -24,6 +24,8 @@ Tracking.minDistanceRejection: 0
 # Local mapping stages (0/1).
 LocalMapping.bundleAdjustment: 1
 LocalMapping.keyframeCulling: 1
+# New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).
+LocalMapping.triangulation: 1
 # Pixels the thermal camera does not see: static (use them) or exclude (no features).
 Mask.unknown: "static"
 # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);

@@ -299,6 +299,8 @@ mod bridge {
         local_bundle_adjustment: bool,
         /// Keyframe culling on.
         keyframe_culling: bool,
+        /// New points from keypoints matched in neighbouring keyframes on.
+        triangulation: bool,
         /// Synchronous, repeatable mode.
         deterministic: bool,
     }
@@ -371,6 +373,10 @@ mod bridge {
         points_culled: i64,
         /// Points fused with neighbours.
         points_fused: i64,
+        /// New points triangulated from keypoints matched in a neighbouring keyframe.
+        points_triangulated: i64,
+        /// New points of such matches placed by a keypoint's depth (more parallax than the rays).
+        points_from_matched_depth: i64,
         /// Keyframes culled as redundant.
         keyframes_culled: i64,
         /// Local bundle adjustments solved.
@@ -645,6 +651,57 @@ mod bridge {
             bf: f64,
             pose: &PoseVector,
         ) -> Result<BaJacobianCheck>;
+    }
+
+    /// One keyframe for the triangulation check: pose, keypoints, their descriptors and depth.
+    struct TriangulationView {
+        /// T_c_w.
+        cam_from_world: PoseVector,
+        /// Undistorted keypoints.
+        keypoints: Vec<OrbKeypoint>,
+        /// 32 bytes per keypoint.
+        descriptors: Vec<u8>,
+        /// Depth per keypoint, metres; 0 = none.
+        depth: Vec<f32>,
+    }
+
+    /// A new map point made from keypoint `index_a` of one keyframe and `index_b` of the other.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct TriangulatedPoint {
+        /// Keypoint index in the first keyframe.
+        index_a: usize,
+        /// Keypoint index in the second keyframe.
+        index_b: usize,
+        /// World position, metres.
+        position: Vec3,
+        /// Triangulated from the two rays (else placed by a keypoint's depth).
+        triangulated: bool,
+    }
+
+    /// What triangulation between two keyframes did.
+    struct TriangulationOutcome {
+        /// 1 when the pair was searched, 0 when its baseline was too short.
+        pairs: i64,
+        /// Matches that passed the descriptor, epipolar and orientation tests.
+        matches: i64,
+        /// Points triangulated from the rays.
+        triangulated: i64,
+        /// Points placed by a keypoint's depth.
+        from_depth: i64,
+        /// The new points.
+        points: Vec<TriangulatedPoint>,
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/mapping.h");
+
+        /// Local mapping's triangulation of new points between two keyframes `a` and `b` of
+        /// an otherwise empty map (no vocabulary: every free keypoint pair is a candidate).
+        fn triangulate_keyframe_pair(
+            settings: &SlamSettings,
+            a: &TriangulationView,
+            b: &TriangulationView,
+        ) -> Result<TriangulationOutcome>;
     }
 
     unsafe extern "C++" {

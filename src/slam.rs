@@ -23,6 +23,7 @@ mod orb;
 mod place_database;
 mod pose;
 mod system;
+mod triangulation;
 mod vocabulary;
 
 pub use ba::{
@@ -45,6 +46,9 @@ pub use system::{
 pub use system::{
     check_pose_graph_jacobian, fit_loop_transform, LoopClosingSettings, LoopCounters, LoopEvent,
     LoopTransform, PoseGraphJacobianCheck,
+};
+pub use triangulation::{
+    triangulate_keyframe_pair, NewPoint, PairTriangulation, TriangulationKeyframe,
 };
 pub use vocabulary::{BowVector, TrainOptions, Vocabulary, VocabularyInfo};
 

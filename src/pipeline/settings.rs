@@ -66,6 +66,9 @@ pub struct RunSettings {
     pub local_bundle_adjustment: bool,
     /// `LocalMapping.keyframeCulling`.
     pub keyframe_culling: bool,
+    /// `LocalMapping.triangulation`: new points from keypoints matched in neighbouring
+    /// keyframes (those without a close depth).
+    pub triangulation: bool,
     /// `Mask.unknown`: how pixels outside the thermal view are used.
     pub unknown: UnknownPolicy,
     /// `Vocabulary.file`: the place-recognition vocabulary (DBoW2 text format); in the file a
@@ -91,6 +94,7 @@ impl Default for RunSettings {
             min_distance_rejection: false,
             local_bundle_adjustment: true,
             keyframe_culling: true,
+            triangulation: true,
             unknown: UnknownPolicy::Static,
             vocabulary: default_vocabulary(),
             loop_closing: true,
@@ -151,6 +155,7 @@ impl RunSettings {
             min_distance_rejection: r.flag("Tracking.minDistanceRejection")?,
             local_bundle_adjustment: r.flag("LocalMapping.bundleAdjustment")?,
             keyframe_culling: r.flag("LocalMapping.keyframeCulling")?,
+            triangulation: r.flag("LocalMapping.triangulation")?,
             unknown,
             vocabulary: {
                 let v = PathBuf::from(r.text("Vocabulary.file")?);
@@ -209,6 +214,8 @@ impl RunSettings {
              # Local mapping stages (0/1).\n\
              LocalMapping.bundleAdjustment: {}\n\
              LocalMapping.keyframeCulling: {}\n\
+             # New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).\n\
+             LocalMapping.triangulation: {}\n\
              # Pixels the thermal camera does not see: static (use them) or exclude (no features).\n\
              Mask.unknown: \"{}\"\n\
              # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);\n\
@@ -233,6 +240,7 @@ impl RunSettings {
             b(self.min_distance_rejection),
             b(self.local_bundle_adjustment),
             b(self.keyframe_culling),
+            b(self.triangulation),
             unknown_policy_name(self.unknown),
             self.vocabulary.display(),
             b(self.loop_closing),
@@ -262,6 +270,7 @@ impl RunSettings {
         s.min_distance_rejection = self.min_distance_rejection;
         s.local_bundle_adjustment = self.local_bundle_adjustment;
         s.keyframe_culling = self.keyframe_culling;
+        s.triangulation = self.triangulation;
         s.deterministic = deterministic;
         s
     }

@@ -53,6 +53,9 @@ pub struct SlamSettings {
     pub local_bundle_adjustment: bool,
     /// Keyframe culling on.
     pub keyframe_culling: bool,
+    /// New points from keypoints matched in neighbouring keyframes (triangulated, or placed
+    /// by the better depth) on.
+    pub triangulation: bool,
     /// Repeatable mode (local mapping synchronous, single-threaded Ceres); otherwise local
     /// mapping runs in its own thread.
     pub deterministic: bool,
@@ -79,6 +82,7 @@ impl SlamSettings {
             min_distance_rejection: false,
             local_bundle_adjustment: true,
             keyframe_culling: true,
+            triangulation: true,
             deterministic: true,
         }
     }
@@ -182,6 +186,10 @@ pub struct MappingStats {
     pub points_culled: i64,
     /// Points fused with neighbours.
     pub points_fused: i64,
+    /// New points triangulated from keypoints matched in a neighbouring keyframe.
+    pub points_triangulated: i64,
+    /// New points of such matches placed by a keypoint's depth (more parallax than the rays).
+    pub points_from_matched_depth: i64,
     /// Keyframes culled as redundant.
     pub keyframes_culled: i64,
     /// Local bundle adjustments solved.
@@ -213,28 +221,7 @@ impl std::fmt::Debug for SlamSystem {
 impl SlamSystem {
     /// A new system. Errors: bad settings (the message names the value).
     pub fn new(settings: &SlamSettings) -> Result<Self, SlamError> {
-        let size = |v: usize, what: &str| {
-            i32::try_from(v)
-                .map_err(|_| SlamError::InvalidArgument(format!("image {what} {v} is too large")))
-        };
-        let s = ffi::SlamSettings {
-            camera: (&settings.camera).into(),
-            width: size(settings.width, "width")?,
-            height: size(settings.height, "height")?,
-            bf: settings.bf,
-            min_depth: settings.min_depth,
-            max_depth: settings.max_depth,
-            close_depth: settings.close_depth,
-            orb: (&settings.orb).into(),
-            min_init_points: settings.min_init_points,
-            max_frames_between_keyframes: settings.max_frames_between_keyframes,
-            min_frames_between_keyframes: settings.min_frames_between_keyframes,
-            brute_force_ratio: settings.brute_force_ratio,
-            min_distance_rejection: settings.min_distance_rejection,
-            local_bundle_adjustment: settings.local_bundle_adjustment,
-            keyframe_culling: settings.keyframe_culling,
-            deterministic: settings.deterministic,
-        };
+        let s = to_ffi_settings(settings)?;
         let inner = ffi::new_slam_system(&s)?;
         if inner.is_null() {
             return Err(SlamError::Backend(
@@ -333,6 +320,8 @@ impl SlamSystem {
             keyframes_processed: c.keyframes_processed,
             points_culled: c.points_culled,
             points_fused: c.points_fused,
+            points_triangulated: c.points_triangulated,
+            points_from_matched_depth: c.points_from_matched_depth,
             keyframes_culled: c.keyframes_culled,
             bundle_adjustments: c.bundle_adjustments,
             bundle_adjustment_failures: c.bundle_adjustment_failures,
@@ -353,4 +342,31 @@ fn to_trajectory(poses: Vec<ffi::SlamPose>) -> Trajectory {
             })
             .collect(),
     )
+}
+
+/// The bridge's form of the settings. Errors: an image size beyond `i32`.
+pub(super) fn to_ffi_settings(settings: &SlamSettings) -> Result<ffi::SlamSettings, SlamError> {
+    let size = |v: usize, what: &str| {
+        i32::try_from(v)
+            .map_err(|_| SlamError::InvalidArgument(format!("image {what} {v} is too large")))
+    };
+    Ok(ffi::SlamSettings {
+        camera: (&settings.camera).into(),
+        width: size(settings.width, "width")?,
+        height: size(settings.height, "height")?,
+        bf: settings.bf,
+        min_depth: settings.min_depth,
+        max_depth: settings.max_depth,
+        close_depth: settings.close_depth,
+        orb: (&settings.orb).into(),
+        min_init_points: settings.min_init_points,
+        max_frames_between_keyframes: settings.max_frames_between_keyframes,
+        min_frames_between_keyframes: settings.min_frames_between_keyframes,
+        brute_force_ratio: settings.brute_force_ratio,
+        min_distance_rejection: settings.min_distance_rejection,
+        local_bundle_adjustment: settings.local_bundle_adjustment,
+        keyframe_culling: settings.keyframe_culling,
+        triangulation: settings.triangulation,
+        deterministic: settings.deterministic,
+    })
 }

@@ -5,6 +5,7 @@
 #include "rdh/optim/jacobian_check.h"
 #include "rdh/optim/pose_optimizer.h"
 #include "rdh/orb/types.h"
+#include "rdh/slam/settings.h"
 #include "rdhslam/src/ffi.rs.h"
 
 namespace rdh::ffi {
@@ -18,6 +19,31 @@ inline rdh::orb::OrbSettings to_orb_settings(const OrbSettings& settings) {
   s.min_fast_threshold = settings.min_fast_threshold;
   s.cell_size = settings.cell_size;
   return s;
+}
+
+inline rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
+  rdh::slam::SlamSettings out;
+  out.camera.fx = s.camera.fx;
+  out.camera.fy = s.camera.fy;
+  out.camera.cx = s.camera.cx;
+  out.camera.cy = s.camera.cy;
+  out.camera.width = s.width;
+  out.camera.height = s.height;
+  out.camera.bf = s.bf;
+  out.camera.min_depth = s.min_depth;
+  out.camera.max_depth = s.max_depth;
+  out.close_depth = s.close_depth;
+  out.orb = to_orb_settings(s.orb);
+  out.min_init_points = s.min_init_points;
+  out.max_frames_between_keyframes = s.max_frames_between_keyframes;
+  out.min_frames_between_keyframes = s.min_frames_between_keyframes;
+  out.brute_force_ratio = s.brute_force_ratio;
+  out.min_distance_rejection = s.min_distance_rejection;
+  out.local_bundle_adjustment = s.local_bundle_adjustment;
+  out.keyframe_culling = s.keyframe_culling;
+  out.triangulation = s.triangulation;
+  out.deterministic = s.deterministic;
+  return out;
 }
 
 inline rdh::optim::Pinhole to_pinhole(const PinholeParams& c) { return {c.fx, c.fy, c.cx, c.cy}; }

@@ -13,30 +13,6 @@
 namespace rdh::ffi {
 namespace {
 
-rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
-  rdh::slam::SlamSettings out;
-  out.camera.fx = s.camera.fx;
-  out.camera.fy = s.camera.fy;
-  out.camera.cx = s.camera.cx;
-  out.camera.cy = s.camera.cy;
-  out.camera.width = s.width;
-  out.camera.height = s.height;
-  out.camera.bf = s.bf;
-  out.camera.min_depth = s.min_depth;
-  out.camera.max_depth = s.max_depth;
-  out.close_depth = s.close_depth;
-  out.orb = to_orb_settings(s.orb);
-  out.min_init_points = s.min_init_points;
-  out.max_frames_between_keyframes = s.max_frames_between_keyframes;
-  out.min_frames_between_keyframes = s.min_frames_between_keyframes;
-  out.brute_force_ratio = s.brute_force_ratio;
-  out.min_distance_rejection = s.min_distance_rejection;
-  out.local_bundle_adjustment = s.local_bundle_adjustment;
-  out.keyframe_culling = s.keyframe_culling;
-  out.deterministic = s.deterministic;
-  return out;
-}
-
 SlamPose to_pose(const rdh::slam::TrajectoryPose& p) {
   SlamPose out;
   out.timestamp = p.timestamp;
@@ -123,6 +99,8 @@ MappingCounters SlamSystem::mapping_counters() const {
   out.keyframes_processed = s.keyframes_processed;
   out.points_culled = s.points_culled;
   out.points_fused = s.points_fused;
+  out.points_triangulated = s.points_triangulated;
+  out.points_from_matched_depth = s.points_from_matched_depth;
   out.keyframes_culled = s.keyframes_culled;
   out.bundle_adjustments = s.bundle_adjustments;
   out.bundle_adjustment_failures = s.bundle_adjustment_failures;

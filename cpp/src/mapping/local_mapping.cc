@@ -1,5 +1,6 @@
 #include "rdh/mapping/local_mapping.h"
 
+#include "rdh/mapping/triangulation.h"
 #include "rdh/tracking/projection_search.h"
 
 #include <algorithm>
@@ -21,6 +22,7 @@ LocalMapping::LocalMapping(const slam::SlamSettings& settings, map::Map& map)
 void LocalMapping::process(map::Id keyframe) {
   insert_keyframe(keyframe);
   cull_recent_points(keyframe);
+  if (settings_.triangulation) create_points_by_matching(keyframe);
   fuse_with_neighbours(keyframe);
   if (settings_.local_bundle_adjustment) local_bundle_adjustment(keyframe);
   if (settings_.keyframe_culling) cull_keyframes(keyframe);
@@ -66,6 +68,13 @@ void LocalMapping::cull_recent_points(map::Id keyframe) {
     }
   }
   recent_points_ = std::move(kept);
+}
+
+void LocalMapping::create_points_by_matching(map::Id keyframe) {
+  const TriangulationResult r = triangulate_new_points(map_, keyframe, TriangulationSettings{});
+  stats_.points_triangulated += r.triangulated;
+  stats_.points_from_matched_depth += r.from_depth;
+  recent_points_.insert(recent_points_.end(), r.created.begin(), r.created.end());
 }
 
 void LocalMapping::fuse_with_neighbours(map::Id keyframe) {

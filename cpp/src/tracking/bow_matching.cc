@@ -7,16 +7,6 @@
 #include <limits>
 
 namespace rdh::tracking {
-namespace {
-
-float rotation_degrees(float from, float to) {
-  float d = (from - to) * static_cast<float>(180.0 / M_PI);
-  while (d < 0) d += 360.0F;
-  while (d >= 360.0F) d -= 360.0F;
-  return d;
-}
-
-}  // namespace
 
 int match_by_bow(Frame& current, const place::FeatureVector& frame_features,
                  const map::KeyFrame& keyframe, const map::Map& map, float ratio,

@@ -30,13 +30,6 @@ bool project(const map::FrameFeatures& f, const map::Isometry& cam_from_world,
   return f.in_image(out.u, out.v);
 }
 
-float rotation_degrees(float from, float to) {
-  float d = (from - to) * static_cast<float>(180.0 / M_PI);
-  while (d < 0) d += 360.0F;
-  while (d >= 360.0F) d -= 360.0F;
-  return d;
-}
-
 // Whether a keypoint is free to take a new match in the frame.
 bool free_keypoint(const Frame& frame, std::size_t i, const map::Map& map) {
   const map::Id p = frame.points[i];
@@ -44,6 +37,13 @@ bool free_keypoint(const Frame& frame, std::size_t i, const map::Map& map) {
 }
 
 }  // namespace
+
+float rotation_degrees(float from, float to) {
+  float d = (from - to) * static_cast<float>(180.0 / M_PI);
+  while (d < 0) d += 360.0F;
+  while (d >= 360.0F) d -= 360.0F;
+  return d;
+}
 
 std::vector<bool> orientation_consistent(const std::vector<float>& rotations) {
   std::array<int, kRotationBins> counts{};

@@ -27,6 +27,7 @@ struct SlamSettings {
   /// Local mapping stages (for ablation; all on by default).
   bool local_bundle_adjustment = true;
   bool keyframe_culling = true;
+  bool triangulation = true;
   /// Local mapping runs synchronously after each keyframe and BA is single-threaded, so a run
   /// is repeatable.
   bool deterministic = true;

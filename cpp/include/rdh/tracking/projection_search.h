@@ -39,6 +39,9 @@ int match_keyframe_brute_force(Frame& current, const map::KeyFrame& keyframe, fl
 int fuse_points(map::Map& map, map::Id keyframe, const std::vector<map::Id>& points,
                 double radius_px);
 
+/// Rotation between two keypoint angles (radians), degrees in [0, 360).
+float rotation_degrees(float from, float to);
+
 /// Keep only matches whose keypoint rotation falls in the three most populated of 30 bins.
 /// `rotations[i]` (degrees) and `keep[i]` per candidate match.
 std::vector<bool> orientation_consistent(const std::vector<float>& rotations);
