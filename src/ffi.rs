@@ -364,6 +364,21 @@ mod bridge {
         cam_from_world: PoseVector,
     }
 
+    /// One keypoint of the last tracked frame.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct TrackedKeypoint {
+        /// Column, undistorted level-0 pixels.
+        x: f32,
+        /// Row.
+        y: f32,
+        /// Pyramid level.
+        level: i32,
+        /// Matched to a map point.
+        matched: bool,
+        /// Matched and kept by the pose optimisation.
+        inlier: bool,
+    }
+
     /// Counters of local mapping.
     #[derive(Clone, Copy, Debug, PartialEq)]
     struct MappingCounters {
@@ -511,6 +526,8 @@ mod bridge {
         fn keyframe_trajectory(self: &SlamSystem) -> Vec<SlamPose>;
         /// Local mapping counters.
         fn mapping_counters(self: &SlamSystem) -> MappingCounters;
+        /// The keypoints of the last frame given to `track` and what tracking made of each.
+        fn last_frame_keypoints(self: &SlamSystem) -> Vec<TrackedKeypoint>;
     }
 
     unsafe extern "C++" {

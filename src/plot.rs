@@ -35,7 +35,8 @@ pub struct ErrorSeries<'a> {
     pub samples: Vec<(f64, f64)>,
 }
 
-fn register_font() -> Result<()> {
+/// Make the compiled-in font plotters' "sans-serif" (once per process).
+pub(crate) fn register_font() -> Result<()> {
     static ONCE: Once = Once::new();
     let mut result = Ok(());
     ONCE.call_once(|| {

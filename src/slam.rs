@@ -40,7 +40,8 @@ pub use pose::{
     PoseObservation, PoseOptimSettings,
 };
 pub use system::{
-    FrameStats, MappingStats, SlamSettings, SlamSystem, TrackingMethod, TrackingState,
+    FrameStats, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint, TrackingMethod,
+    TrackingState,
 };
 // Loop closing (issue #7).
 pub use system::{

@@ -113,6 +113,27 @@ fn assert_walking_preset(preset: &str, rig: &str) {
     assert_eq!(nm, 100, "masked run tracked only {nm} of 100 frames");
     assert!(m <= 0.025, "masked ATE RMSE {m} m");
     assert!(p >= 5.0 * m, "unmasked {p} m is not 5x the masked {m} m");
+    // The feature strip: four 512x424 frames with captions and a legend; the rejected
+    // features on people (red crosses) only where there is a mask.
+    let (masked_red, plain_red) = (
+        strip_pixels_on_people(&masked),
+        strip_pixels_on_people(&dir.path().join("plain")),
+    );
+    println!("feature strips: {masked_red} red pixels masked, {plain_red} unmasked");
+    assert!(masked_red >= 200, "{masked_red} red pixels in the masked strip");
+    assert_eq!(plain_red, 0);
+}
+
+/// Pixels of a run's features.png in the colour of rejected features on people, after checking
+/// the strip's size.
+fn strip_pixels_on_people(out: &Path) -> usize {
+    let strip = rdhslam::core::sequence::read_rgb(&out.join("features.png")).unwrap();
+    assert_eq!((strip.width, strip.height), (4 * 512, 30 + 424 + 34));
+    strip
+        .data
+        .chunks_exact(3)
+        .filter(|p| p == &[240, 30, 30])
+        .count()
 }
 
 // The walkers pass 0.9-1.7 m from the camera and spend long stretches near the image edges,

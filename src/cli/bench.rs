@@ -136,6 +136,7 @@ fn run_one(
         preload,
         dense: None,
         map_files: Default::default(),
+        feature_strip: 0,
     };
     let start = Instant::now();
     let mut output = run_pipeline(&config, |_, _| {})?;

@@ -14,7 +14,8 @@ pub struct RunArgs {
     /// Sequence folder (rgb/, depth/, thermal/, the lists, calibration.yaml; see the README).
     pub sequence: PathBuf,
     /// Output folder: CameraTrajectory.txt, KeyFrameTrajectory.txt (TUM, camera-to-world),
-    /// run.json (settings, tracking states, counts, per-stage timings) and the dense map:
+    /// run.json (settings, tracking states, counts, per-stage timings), features.png (see
+    /// --feature-strip) and the dense map:
     /// map.ply and map.pcd (filtered coloured cloud), map.ot (ColorOcTree) and map.bt (binary
     /// occupancy, as ROS octomap_server loads). Created if missing.
     pub out: PathBuf,
@@ -77,6 +78,11 @@ pub struct RunArgs {
     /// With --load-map: keep mapping (new keyframes and points) instead of only localising.
     #[arg(long, requires = "load_map")]
     pub keep_mapping: bool,
+    /// Draw N frames spread over the run into features.png: the tracker's image with person
+    /// pixels tinted, its tracked and unmatched keypoints, and the keypoints ORB finds on
+    /// people without the mask (those the thermal mask rejected). 0 = no strip.
+    #[arg(long, value_name = "N", default_value_t = 4)]
+    pub feature_strip: usize,
 }
 
 /// `--map-insertion` values.
@@ -129,6 +135,7 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
             keep_mapping: args.keep_mapping,
             save: args.save_map.clone(),
         },
+        feature_strip: args.feature_strip,
     };
     let bar = if quiet {
         ProgressBar::hidden()

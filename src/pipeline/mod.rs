@@ -12,6 +12,7 @@
 pub mod cloud_io;
 pub mod dense;
 pub mod dense_worker;
+pub mod feature_strip;
 pub mod map_files;
 pub mod rebuild;
 pub mod report;
@@ -66,6 +67,8 @@ pub struct RunConfig {
     pub dense: Option<DenseSettings>,
     /// Sparse-map files: a saved map to start from, where to save the final one.
     pub map_files: map_files::MapFiles,
+    /// Frames drawn in the feature strip (`features.png`); 0 = none.
+    pub feature_strip: usize,
 }
 
 /// Per-stage time of the Rust side of one frame, ms.
@@ -117,6 +120,8 @@ pub struct RunOutput {
     pub loop_events: Vec<LoopEvent>,
     /// Loop closing counters.
     pub loop_counters: LoopCounters,
+    /// The feature strip's frames (empty when none were asked for).
+    pub strip: Vec<feature_strip::StripTile>,
 }
 
 /// The SLAM input built from one RDH frame.
@@ -168,6 +173,9 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         None => None,
     };
     let mut frames = Vec::with_capacity(total);
+    let strip_at = feature_strip::strip_frames(total, config.feature_strip);
+    let mut strip = Vec::with_capacity(strip_at.len());
+    let strip_undistorter = Undistorter::new(&rig.depth)?;
     // Reading, registration and masking of the next frames run in their own thread while the
     // current one is tracked; frames arrive in order, so results do not depend on timing.
     std::thread::scope(|scope| -> Result<()> {
@@ -202,6 +210,20 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
                     frame.timestamp,
                 )
                 .with_context(|| format!("tracking frame {index}"))?;
+            if strip_at.contains(&index) {
+                let person = match &frame.person {
+                    Some(p) => Some(strip_undistorter.labels(p.clone())?),
+                    None => None,
+                };
+                strip.push(feature_strip::capture_tile(
+                    index,
+                    (width, height),
+                    &frame.input.gray,
+                    person.as_deref(),
+                    slam.last_frame_keypoints(),
+                    &config.settings.orb,
+                )?);
+            }
             frames.push(FrameRecord {
                 index,
                 timestamp: frame.timestamp,
@@ -245,6 +267,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         dense,
         loop_events: slam.loop_events(),
         loop_counters: slam.loop_counters(),
+        strip,
     })
 }
 

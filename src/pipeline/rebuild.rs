@@ -46,6 +46,7 @@ pub fn run_config_of(run: &Path) -> Result<RunConfig> {
         preload: false,
         dense: None,
         map_files: Default::default(),
+        feature_strip: 0,
     })
 }
 

@@ -177,6 +177,21 @@ impl FrameStats {
     }
 }
 
+/// One keypoint of a tracked frame and its use.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackedKeypoint {
+    /// Column, undistorted level-0 pixels.
+    pub x: f32,
+    /// Row.
+    pub y: f32,
+    /// Pyramid level.
+    pub level: i32,
+    /// Matched to a map point.
+    pub matched: bool,
+    /// Matched and kept by the pose optimisation.
+    pub inlier: bool,
+}
+
 /// Local mapping counters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct MappingStats {
@@ -311,6 +326,22 @@ impl SlamSystem {
     /// The keyframes in the map with their optimised poses.
     pub fn keyframe_trajectory(&self) -> Trajectory {
         to_trajectory(self.inner.keyframe_trajectory())
+    }
+
+    /// The keypoints of the last frame given to [`Self::track`] (in the undistorted image)
+    /// and what tracking made of each.
+    pub fn last_frame_keypoints(&self) -> Vec<TrackedKeypoint> {
+        self.inner
+            .last_frame_keypoints()
+            .iter()
+            .map(|k| TrackedKeypoint {
+                x: k.x,
+                y: k.y,
+                level: k.level,
+                matched: k.matched,
+                inlier: k.inlier,
+            })
+            .collect()
     }
 
     /// Local mapping counters so far.

@@ -93,6 +93,14 @@ rust::Vec<SlamPose> SlamSystem::keyframe_trajectory() const {
   return out;
 }
 
+rust::Vec<TrackedKeypoint> SlamSystem::last_frame_keypoints() const {
+  rust::Vec<TrackedKeypoint> out;
+  for (const auto& k : impl_->last_frame_keypoints()) {
+    out.push_back(TrackedKeypoint{k.x, k.y, k.level, k.matched, k.inlier});
+  }
+  return out;
+}
+
 MappingCounters SlamSystem::mapping_counters() const {
   const auto& s = impl_->mapping_stats();
   MappingCounters out;

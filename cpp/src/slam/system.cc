@@ -97,6 +97,22 @@ tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth,
   return tracker_.track(gray, depth, mask, timestamp);
 }
 
+std::vector<KeypointUse> System::last_frame_keypoints() const {
+  const tracking::Frame& f = tracker_.current_frame();
+  std::vector<KeypointUse> out;
+  out.reserve(f.features.size());
+  for (std::size_t i = 0; i < f.features.size(); ++i) {
+    KeypointUse k;
+    k.x = f.features.keys[i].x;
+    k.y = f.features.keys[i].y;
+    k.level = f.features.keys[i].level;
+    k.matched = i < f.points.size() && f.points[i] != map::kNone;
+    k.inlier = k.matched && !(i < f.outlier.size() && f.outlier[i]);
+    out.push_back(k);
+  }
+  return out;
+}
+
 mapping::MappingStats System::mapping_stats() const {
   std::lock_guard<std::mutex> lock(map_mutex_);
   return mapping_.stats();

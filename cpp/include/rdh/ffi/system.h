@@ -17,6 +17,7 @@ struct SlamSettings;
 struct SlamFrameStats;
 struct SlamPose;
 struct MappingCounters;
+struct TrackedKeypoint;
 class Vocabulary;
 
 /// The opaque system.
@@ -34,6 +35,7 @@ class SlamSystem {
   rust::Vec<SlamPose> camera_trajectory() const;
   rust::Vec<SlamPose> keyframe_trajectory() const;
   MappingCounters mapping_counters() const;
+  rust::Vec<TrackedKeypoint> last_frame_keypoints() const;
   // Map files (system_map_io.cc).
   rust::Vec<std::uint8_t> save_map();
   void load_map(rust::Slice<const std::uint8_t> bytes, rust::Str name, bool keep_mapping);

@@ -34,6 +34,17 @@ struct TrajectoryPose {
   map::Isometry cam_from_world = map::Isometry::Identity();
 };
 
+/// One keypoint of a tracked frame and its use.
+struct KeypointUse {
+  float x = 0.0F;
+  float y = 0.0F;
+  int level = 0;
+  /// Matched to a map point...
+  bool matched = false;
+  /// ... and kept by the pose optimisation.
+  bool inlier = false;
+};
+
 /// The system.
 class System {
  public:
@@ -53,6 +64,9 @@ class System {
   /// See tracking::Tracker::track.
   tracking::TrackStats track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
                              double timestamp);
+
+  /// The keypoints of the last frame given to track() and what tracking made of each.
+  std::vector<KeypointUse> last_frame_keypoints() const;
 
   /// Every frame given to track(), with its latest pose when it was tracked.
   std::vector<TrajectoryPose> camera_trajectory() const;

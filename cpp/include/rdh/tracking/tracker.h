@@ -100,6 +100,9 @@ class Tracker {
   /// Call with the map mutex held (or in synchronous mode).
   const std::vector<FrameRecord>& records() const { return records_; }
   TrackingState state() const { return state_; }
+  /// The last frame given to track(): its keypoints, matches and outlier flags (the caller's
+  /// thread only; the mapping thread never touches it).
+  const Frame& current_frame() const { return current_; }
 
   // --- Tracking in a loaded map (map files, issue #7) ---
   /// The place-recognition vocabulary (null without one).
