@@ -26,8 +26,10 @@ LocalMapping.bundleAdjustment: 1
 LocalMapping.keyframeCulling: 1
 # New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).
 LocalMapping.triangulation: 1
-# Pixels the thermal camera does not see: static (use them) or exclude (no features).
-Mask.unknown: "static"
+# Pixels the thermal camera does not see: static (use them), exclude (no features) or
+# geometric_check (use their features; points made from them steer the pose only
+# after several frames found them where a static point would be).
+Mask.unknown: "geometric_check"
 # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);
 # a relative path is relative to this file's folder.
 Vocabulary.file: "../third_party/rdhvoc_k10_l4.txt"

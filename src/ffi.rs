@@ -301,6 +301,8 @@ mod bridge {
         keyframe_culling: bool,
         /// New points from keypoints matched in neighbouring keyframes on.
         triangulation: bool,
+        /// Mask value 128 = unknown (no thermal view): keypoints used, points checked first.
+        geometric_check: bool,
         /// Synchronous, repeatable mode.
         deterministic: bool,
     }
@@ -325,6 +327,12 @@ mod bridge {
         n_local_matches: i32,
         /// Final pose inliers.
         n_inliers: i32,
+        /// Geometric check: matches of unverified points judged in this frame.
+        n_unverified_matches: i32,
+        /// ... of them within the chi-square bound.
+        n_unverified_consistent: i32,
+        /// Points verified by this frame.
+        n_points_verified: i32,
         /// Keyframes in the map.
         n_keyframes: i32,
         /// Map points.

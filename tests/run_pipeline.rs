@@ -120,7 +120,10 @@ fn assert_walking_preset(preset: &str, rig: &str) {
         strip_pixels_on_people(&dir.path().join("plain")),
     );
     println!("feature strips: {masked_red} red pixels masked, {plain_red} unmasked");
-    assert!(masked_red >= 200, "{masked_red} red pixels in the masked strip");
+    assert!(
+        masked_red >= 200,
+        "{masked_red} red pixels in the masked strip"
+    );
     assert_eq!(plain_red, 0);
 }
 
@@ -138,8 +141,7 @@ fn strip_pixels_on_people(out: &Path) -> usize {
 
 // The walkers pass 0.9-1.7 m from the camera and spend long stretches near the image edges,
 // outside the paper rig's narrow thermal view (26 x 20 degrees), where the mask can only say
-// "unknown" (used as static by default): on the paper rig walking_xyz measures 2.08 cm masked vs
-// 34.0 cm unmasked, too close to the bound to assert. The wide-thermal rig sees them.
+// "unknown". The wide-thermal rig sees them; the paper rig relies on the geometric check.
 
 #[test]
 fn walking_xyz_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
@@ -149,6 +151,55 @@ fn walking_xyz_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
 #[test]
 fn walking_halfsphere_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
     assert_walking_preset("walking_halfsphere", "wide_thermal");
+}
+
+/// The paper rig's thermal camera sees only the centre of the depth frame. With the default
+/// `Mask.unknown: geometric_check` the walkers outside it steer nothing until verified; the
+/// same run with `static` (every unknown pixel trusted) must be clearly worse.
+#[test]
+fn walking_xyz_paper_rig_geometric_check_within_2_5_cm_and_better_than_trusting_unknown_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("walking_xyz");
+    synth(&seq, "walking_xyz", FRAMES, &["--rig", "paper"]);
+    let (m, nm, u, nu, masked) = masked_and_plain_ate(&seq, dir.path());
+    let settings = dir.path().join("static_unknown.yaml");
+    let s = rdhslam::pipeline::settings::RunSettings {
+        unknown: rdhslam::mask::UnknownPolicy::Static,
+        ..Default::default()
+    };
+    std::fs::write(&settings, s.to_yaml()).unwrap();
+    let trusted = dir.path().join("trusted");
+    rdhslam(&[
+        "run",
+        seq.to_str().unwrap(),
+        trusted.to_str().unwrap(),
+        "--settings",
+        settings.to_str().unwrap(),
+        "--deterministic",
+        "--no-map",
+        "-q",
+    ]);
+    let (t, _) = ate(&seq, &trusted);
+    let frames = run_json(&masked)["per_frame"].as_array().unwrap().clone();
+    let verified: i64 = frames
+        .iter()
+        .map(|f| f["slam"]["n_points_verified"].as_i64().unwrap())
+        .sum();
+    println!(
+        "walking_xyz (paper rig): geometric check {:.2} cm ({nm} frames, {verified} points \
+         verified), unknown pixels trusted {:.2} cm, no mask {:.2} cm ({nu} frames)",
+        m * 100.0,
+        t * 100.0,
+        u * 100.0
+    );
+    assert_eq!(nm, 100, "masked run tracked only {nm} of 100 frames");
+    assert!(m <= 0.025, "masked ATE RMSE {m} m");
+    assert!(u >= 5.0 * m, "unmasked {u} m is not 5x the masked {m} m");
+    assert!(
+        t >= 2.0 * m,
+        "trusting unknown pixels ({t} m) is not 2x worse than {m} m"
+    );
+    assert!(verified > 100, "only {verified} points verified");
 }
 
 #[test]

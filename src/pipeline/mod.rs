@@ -128,7 +128,8 @@ pub struct RunOutput {
 struct SlamInput {
     gray: Vec<u8>,
     depth: Vec<f32>,
-    /// Non-zero = no features (person, no colour, or excluded unknown).
+    /// 255 = no features (person, no colour, or excluded unknown); 128 = unknown under the
+    /// geometric check (features used, their points checked); 0 = static.
     mask: Vec<u8>,
     person_pixels: usize,
 }
@@ -502,6 +503,9 @@ fn slam_input(
             person_pixels += usize::from(p == 255);
             if p == 255 || (p == 128 && unknown == UnknownPolicy::Exclude) {
                 *u = 0;
+            } else if p == 128 && unknown == UnknownPolicy::GeometricCheck && *u == 255 {
+                // 255 - 127 = 128 below: the tracker's "unknown, check its points" value.
+                *u = 127;
             }
         }
     }

@@ -95,7 +95,7 @@ impl Default for RunSettings {
             local_bundle_adjustment: true,
             keyframe_culling: true,
             triangulation: true,
-            unknown: UnknownPolicy::Static,
+            unknown: UnknownPolicy::GeometricCheck,
             vocabulary: default_vocabulary(),
             loop_closing: true,
             global_bundle_adjustment: true,
@@ -121,17 +121,12 @@ impl RunSettings {
         let unknown = match r.text("Mask.unknown")?.as_str() {
             "static" => UnknownPolicy::Static,
             "exclude" => UnknownPolicy::Exclude,
-            "geometric_check" => return Err(r
-                .bad(
-                    "Mask.unknown",
-                    "geometric_check is not implemented by the tracker yet; use static or exclude",
-                )
-                .into()),
+            "geometric_check" => UnknownPolicy::GeometricCheck,
             other => {
                 return Err(r
                     .bad(
                         "Mask.unknown",
-                        format!("expected static or exclude, got {other:?}"),
+                        format!("expected static, exclude or geometric_check, got {other:?}"),
                     )
                     .into())
             }
@@ -216,7 +211,9 @@ impl RunSettings {
              LocalMapping.keyframeCulling: {}\n\
              # New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).\n\
              LocalMapping.triangulation: {}\n\
-             # Pixels the thermal camera does not see: static (use them) or exclude (no features).\n\
+             # Pixels the thermal camera does not see: static (use them), exclude (no features) or\n\
+             # geometric_check (use their features; points made from them steer the pose only\n\
+             # after several frames found them where a static point would be).\n\
              Mask.unknown: \"{}\"\n\
              # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);\n\
              # a relative path is relative to this file's folder.\n\
@@ -271,6 +268,7 @@ impl RunSettings {
         s.local_bundle_adjustment = self.local_bundle_adjustment;
         s.keyframe_culling = self.keyframe_culling;
         s.triangulation = self.triangulation;
+        s.geometric_check = self.unknown == UnknownPolicy::GeometricCheck;
         s.deterministic = deterministic;
         s
     }

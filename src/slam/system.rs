@@ -56,6 +56,9 @@ pub struct SlamSettings {
     /// New points from keypoints matched in neighbouring keyframes (triangulated, or placed
     /// by the better depth) on.
     pub triangulation: bool,
+    /// The mask's value 128 marks pixels the thermal camera does not see: their keypoints are
+    /// used, but points made from them steer nothing until the geometric check verifies them.
+    pub geometric_check: bool,
     /// Repeatable mode (local mapping synchronous, single-threaded Ceres); otherwise local
     /// mapping runs in its own thread.
     pub deterministic: bool,
@@ -83,6 +86,7 @@ impl SlamSettings {
             local_bundle_adjustment: true,
             keyframe_culling: true,
             triangulation: true,
+            geometric_check: false,
             deterministic: true,
         }
     }
@@ -132,8 +136,14 @@ pub struct FrameStats {
     pub n_initial_matches: i32,
     /// Matches added from the local map.
     pub n_local_matches: i32,
-    /// Final pose inliers.
+    /// Final pose inliers (verified points only).
     pub n_inliers: i32,
+    /// Geometric check: matches of unverified points judged in this frame.
+    pub n_unverified_matches: i32,
+    /// ... of them within the chi-square bound at the pose the verified points gave.
+    pub n_unverified_consistent: i32,
+    /// Points verified by this frame.
+    pub n_points_verified: i32,
     /// Keyframes in the map after the frame.
     pub n_keyframes: i32,
     /// Map points after the frame.
@@ -294,6 +304,9 @@ impl SlamSystem {
             n_initial_matches: s.n_initial_matches,
             n_local_matches: s.n_local_matches,
             n_inliers: s.n_inliers,
+            n_unverified_matches: s.n_unverified_matches,
+            n_unverified_consistent: s.n_unverified_consistent,
+            n_points_verified: s.n_points_verified,
             n_keyframes: s.n_keyframes,
             n_map_points: s.n_map_points,
             n_place_candidates: s.n_place_candidates,
@@ -398,6 +411,7 @@ pub(super) fn to_ffi_settings(settings: &SlamSettings) -> Result<ffi::SlamSettin
         local_bundle_adjustment: settings.local_bundle_adjustment,
         keyframe_culling: settings.keyframe_culling,
         triangulation: settings.triangulation,
+        geometric_check: settings.geometric_check,
         deterministic: settings.deterministic,
     })
 }

@@ -42,6 +42,7 @@ inline rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
   out.local_bundle_adjustment = s.local_bundle_adjustment;
   out.keyframe_culling = s.keyframe_culling;
   out.triangulation = s.triangulation;
+  out.geometric_check = s.geometric_check;
   out.deterministic = s.deterministic;
   return out;
 }

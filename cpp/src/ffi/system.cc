@@ -56,6 +56,9 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     out.n_initial_matches = s.n_initial_matches;
     out.n_local_matches = s.n_local_matches;
     out.n_inliers = s.n_inliers;
+    out.n_unverified_matches = s.n_unverified_matches;
+    out.n_unverified_consistent = s.n_unverified_consistent;
+    out.n_points_verified = s.n_points_verified;
     out.n_keyframes = s.n_keyframes;
     out.n_map_points = s.n_map_points;
     out.n_place_candidates = s.n_place_candidates;

@@ -17,6 +17,8 @@ GlobalBaProblem gather_global_ba(const map::Map& map) {
     p.poses.push_back(map::ba_pose(kf, p.poses.empty()));
   }
   for (const auto& [pid, mp] : map.points()) {
+    // Unverified points (geometric check) may lie on people: they must not move the poses.
+    if (mp.unverified) continue;
     const std::size_t point = p.positions.size();
     bool any = false;
     for (const auto& [kf_id, index] : mp.observations) {

@@ -20,6 +20,25 @@ Eigen::Vector3d FrameFeatures::unproject(std::size_t i) const {
   return {(keys[i].x - camera.cx) * z / camera.fx, (keys[i].y - camera.cy) * z / camera.fy, z};
 }
 
+bool FrameFeatures::reprojects(std::size_t i, const Eigen::Isometry3d& cam_from_world,
+                               const Eigen::Vector3d& x) const {
+  constexpr double kChi2Mono = 5.991;
+  constexpr double kChi2Stereo = 7.815;
+  const Eigen::Vector3d p = cam_from_world * x;
+  if (!(p.z() > 0)) return false;
+  const double u = camera.fx * p.x() / p.z() + camera.cx;
+  const double v = camera.fy * p.y() / p.z() + camera.cy;
+  const auto& k = keys[i];
+  double e2 = (u - k.x) * (u - k.x) + (v - k.y) * (v - k.y);
+  const double inv_s2 = inv_sigma2[static_cast<std::size_t>(k.level)];
+  if (u_right[i] >= 0) {
+    const double ur = u - camera.bf / p.z();
+    e2 += (ur - u_right[i]) * (ur - u_right[i]);
+    return e2 * inv_s2 <= kChi2Stereo;
+  }
+  return e2 * inv_s2 <= kChi2Mono;
+}
+
 std::vector<std::size_t> FrameFeatures::in_area(double x, double y, double r, int min_level,
                                                 int max_level) const {
   std::vector<std::size_t> out;

@@ -126,6 +126,10 @@ void Map::replace_point(Id old_point, Id new_point) {
   const auto observations = old_p->observations;
   new_p->visible += old_p->visible;
   new_p->found += old_p->found;
+  // One verified view of the place is enough: the merged point is verified when either was.
+  if (new_p->unverified && !old_p->unverified) new_p->unverified = false;
+  new_p->consistent += old_p->consistent;
+  new_p->inconsistent += old_p->inconsistent;
   for (const auto& [kf_id, index] : observations) {
     KeyFrame* kf = this->keyframe(kf_id);
     if (kf == nullptr || index >= kf->points.size()) continue;

@@ -21,10 +21,10 @@ constexpr char kMagic[8] = {'R', 'D', 'H', 'S', 'M', 'A', 'P', '\0'};
 constexpr std::size_t kHeaderBytes = 8 + 4 + 8;
 constexpr std::size_t kTrailerBytes = 8;
 // Smallest encodings, for checking counts against the bytes left.
-constexpr std::size_t kKeypointBytes = 4 * 2 + 4 + 4 * 3 + orb::kDescriptorBytes + 8 * 2 + 8;
+constexpr std::size_t kKeypointBytes = 4 * 2 + 4 + 4 * 3 + orb::kDescriptorBytes + 8 * 2 + 8 + 1;
 constexpr std::size_t kKeyframeMinBytes = 8 * 3 + 8 * 12 + 1 + 8 + 8 * 12 + 8 * 3;
 constexpr std::size_t kPointMinBytes = 8 + 8 * 3 + orb::kDescriptorBytes + 8 * 3 + 8 * 2 + 8 * 2 +
-                                       4 * 2 + 8;
+                                       4 * 2 + 1 + 4 * 2 + 8;
 
 std::uint64_t fnv1a(const std::uint8_t* data, std::size_t size,
                     std::uint64_t hash = 0xcbf29ce484222325ULL) {
@@ -184,6 +184,7 @@ void write_keyframe(Writer& w, const KeyFrame& kf) {
     w.bytes(f.descriptor(i), orb::kDescriptorBytes);
     w.f64(f.depth[i]);
     w.f64(f.u_right[i]);
+    w.u8(f.in_unknown(i) ? 1 : 0);
     w.i64(i < kf.points.size() ? kf.points[i] : kNone);
   }
 }
@@ -199,6 +200,9 @@ void write_point(Writer& w, const MapPoint& p) {
   w.i64(p.first_keyframe);
   w.i32(p.visible);
   w.i32(p.found);
+  w.u8(p.unverified ? 1 : 0);
+  w.i32(p.consistent);
+  w.i32(p.inconsistent);
   w.count(p.observations.size());
   for (const auto& [kf, index] : p.observations) {
     w.i64(kf);
@@ -238,6 +242,7 @@ KeyFrame read_keyframe(Reader& r, const MapContext& context) {
   extracted.descriptors.resize(n * orb::kDescriptorBytes);
   std::vector<double> depth(n);
   std::vector<double> u_right(n);
+  std::vector<bool> unknown(n);
   kf.points.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     orb::Keypoint& k = extracted.keypoints[i];
@@ -257,6 +262,7 @@ KeyFrame read_keyframe(Reader& r, const MapContext& context) {
                 r.take(orb::kDescriptorBytes, "descriptor"), orb::kDescriptorBytes);
     depth[i] = r.f64("keypoint depth");
     u_right[i] = r.f64("keypoint right coordinate");
+    unknown[i] = r.u8("keypoint unknown flag") != 0;
     kf.points[i] = r.i64("keypoint map point");
   }
   // The grid and the pyramid tables are derived data; depth and u_R are restored as saved.
@@ -264,6 +270,7 @@ KeyFrame read_keyframe(Reader& r, const MapContext& context) {
                               context.orb);
   kf.features.depth = std::move(depth);
   kf.features.u_right = std::move(u_right);
+  kf.features.unknown = std::move(unknown);
   return kf;
 }
 
@@ -281,6 +288,9 @@ MapPoint read_point(Reader& r) {
   p.first_keyframe = r.i64("point first keyframe");
   p.visible = r.i32("point visible count");
   p.found = r.i32("point found count");
+  p.unverified = r.u8("point unverified flag") != 0;
+  p.consistent = r.i32("point consistent count");
+  p.inconsistent = r.i32("point inconsistent count");
   const std::size_t n = r.count("observations", 16);
   for (std::size_t i = 0; i < n; ++i) {
     const Id kf = r.i64("observing keyframe");

@@ -31,7 +31,8 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe) {
   for (map::Id id : local) {
     for (map::Id pid : map_.keyframe(id)->points) {
       const map::MapPoint* mp = map_.point(pid);
-      if (mp == nullptr || point_index.count(pid) != 0) continue;
+      // Unverified points (geometric check) may lie on people: they must not move the poses.
+      if (mp == nullptr || mp->unverified || point_index.count(pid) != 0) continue;
       point_index[pid] = points.size();
       point_ids.push_back(pid);
       points.push_back(mp->position);

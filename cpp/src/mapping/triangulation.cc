@@ -14,11 +14,9 @@
 namespace rdh::mapping {
 namespace {
 
-// 95 % chi-square bounds for 1, 2 and 3 degrees of freedom (unit-variance pixel noise at
-// level 0, scaled by the level's sigma^2).
+// 95 % chi-square bound for 1 degree of freedom (unit-variance pixel noise at level 0,
+// scaled by the level's sigma^2).
 constexpr double kChi2Epipolar = 3.84;
-constexpr double kChi2Mono = 5.991;
-constexpr double kChi2Stereo = 7.815;
 // Rays closer than ~1.1 degrees give depth too poorly conditioned to trust without a sensor.
 constexpr double kMinParallaxCos = 0.9998;
 // A keypoint this near the epipole (level-0 pixels, times its scale) has no usable epipolar line.
@@ -87,25 +85,6 @@ std::vector<std::pair<std::vector<std::size_t>, std::vector<std::size_t>>> candi
   }
   if (!fa.empty() && !fb.empty()) groups.emplace_back(std::move(fa), std::move(fb));
   return groups;
-}
-
-/// Whether world point x reprojects onto keypoint i of kf within the chi-square bound.
-bool reprojects(const map::KeyFrame& kf, std::size_t i, const Eigen::Vector3d& x) {
-  const Eigen::Vector3d p = kf.cam_from_world * x;
-  if (!(p.z() > 0)) return false;
-  const auto& f = kf.features;
-  const auto& c = f.camera;
-  const double u = c.fx * p.x() / p.z() + c.cx;
-  const double v = c.fy * p.y() / p.z() + c.cy;
-  const auto& k = f.keys[i];
-  double e2 = (u - k.x) * (u - k.x) + (v - k.y) * (v - k.y);
-  const double inv_sigma2 = f.inv_sigma2[static_cast<std::size_t>(k.level)];
-  if (f.u_right[i] >= 0) {
-    const double ur = u - c.bf / p.z();
-    e2 += (ur - f.u_right[i]) * (ur - f.u_right[i]);
-    return e2 * inv_sigma2 <= kChi2Stereo;
-  }
-  return e2 * inv_sigma2 <= kChi2Mono;
 }
 
 /// Distances from the two centres consistent with the two keypoints' pyramid levels.
@@ -303,13 +282,20 @@ void triangulate_pair(map::Map& map, map::Id keyframe, map::Id n,
     kf = map.keyframe(keyframe);
     other = map.keyframe(n);
     if (!free_keypoint(map, *kf, i) || !free_keypoint(map, *other, j)) continue;
-    if (!reprojects(*kf, i, x) || !reprojects(*other, j, x)) continue;
+    if (!kf->features.reprojects(i, kf->cam_from_world, x) ||
+        !other->features.reprojects(j, other->cam_from_world, x)) {
+      continue;
+    }
     if (!scale_consistent(*kf, i, *other, j, x)) continue;
     const bool was_linear = std::binary_search(linear.begin(), linear.end(), pair);
     const map::Id pid = map.add_point(x, keyframe, i).id;
     map.add_observation(pid, n, j);
     map.update_descriptor(pid);
     map.update_normal_and_depth(pid);
+    // A point from a keypoint the thermal camera did not see waits for the geometric check.
+    if (kf->features.in_unknown(i) || other->features.in_unknown(j)) {
+      map.point(pid)->unverified = true;
+    }
     result.created.push_back(pid);
     result.created_by_triangulation.push_back(was_linear);
     if (was_linear) {

@@ -127,9 +127,11 @@ bool Tracker::relocalise_against(map::Id candidate, const place::FeatureVector& 
     return false;
   }
   current_.cam_from_world = map::from_pose_vector(pose);
-  int inliers = optimise_pose();
+  // The verified points give the pose; matches of unverified points (geometric check) that
+  // agree with it count towards accepting it.
+  if (optimise_pose() < kMinPnpInliers) return false;
   drop_outliers();
-  if (inliers < kMinPnpInliers) return false;
+  int inliers = current_.matched_inliers();
   if (inliers < kMinRelocalisationInliers) {
     // More matches from the candidate's points by projection at the new pose; the matched
     // ones are marked so the search skips them.
@@ -143,8 +145,9 @@ bool Tracker::relocalise_against(map::Id candidate, const place::FeatureVector& 
     }
     const int added = match_local_points(current_, others, map_, kProjectionRadius, 0.9F);
     if (inliers + added < kMinRelocalisationInliers) return false;
-    inliers = optimise_pose();
+    if (optimise_pose() < kMinPnpInliers) return false;
     drop_outliers();
+    inliers = current_.matched_inliers();
   }
   return inliers >= kMinRelocalisationInliers;
 }

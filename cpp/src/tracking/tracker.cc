@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdint>
 #include <map>
 #include <stdexcept>
 #include <utility>
@@ -23,6 +25,13 @@ double ms_since(Clock::time_point t0) {
 }
 
 optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, c.cy}; }
+
+// Geometric check: a point is verified once this many frames found it where a static point
+// would be, with at most one inconsistent frame per kConsistentPerInconsistent consistent ones.
+constexpr int kVerifyFrames = 5;
+constexpr int kConsistentPerInconsistent = 5;
+// Mask value of pixels the thermal camera does not see, under the geometric check.
+constexpr std::uint8_t kUnknownPixel = 128;
 
 // Matches needed: ORB-SLAM2's RGB-D numbers.
 constexpr int kMinMotionMatches = 20;
@@ -57,8 +66,11 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   const double cpu_start = thread_cpu_ms();
   TrackStats stats;
   double extract_cpu_correction = 0.0;
+  // Under the geometric check only 255 blocks keypoints; 128 (unknown) only tags them.
+  const bool tag_unknown = settings_.geometric_check && !mask.empty();
+  const cv::Mat blocked = tag_unknown ? cv::Mat(mask == 255) : mask;
   orb::Features extracted =
-      orb::extract_orb(gray, mask, settings_.orb, &extract_cpu_correction);
+      orb::extract_orb(gray, blocked, settings_.orb, &extract_cpu_correction);
   std::vector<float> z(extracted.keypoints.size());
   for (std::size_t i = 0; i < z.size(); ++i) {
     z[i] = static_cast<float>(depth_at(depth, extracted.keypoints[i].x, extracted.keypoints[i].y,
@@ -68,6 +80,15 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   current_.index = next_index_++;
   current_.timestamp = timestamp;
   current_.features = map::make_features(std::move(extracted), z, cam, settings_.orb);
+  if (tag_unknown) {
+    auto& f = current_.features;
+    f.unknown.assign(f.size(), false);
+    for (std::size_t i = 0; i < f.size(); ++i) {
+      const int x = std::clamp(static_cast<int>(std::lround(f.keys[i].x)), 0, mask.cols - 1);
+      const int y = std::clamp(static_cast<int>(std::lround(f.keys[i].y)), 0, mask.rows - 1);
+      f.unknown[i] = mask.at<std::uint8_t>(y, x) == kUnknownPixel;
+    }
+  }
   current_.clear_matches();
   stats.n_features = static_cast<int>(current_.features.size());
   for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
@@ -129,10 +150,13 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
         }
       }
       stats.ms_local_map = ms_since(t1);
+      if (ok) check_unverified_points(stats);
     }
     if (ok) {
-      velocity_ = current_.cam_from_world * last_.cam_from_world.inverse();
-      has_velocity_ = true;
+      // A velocity needs two consecutive tracked frames: after a lost stretch `last_` is the
+      // last frame tracked before it, far from this one.
+      has_velocity_ = state_ == TrackingState::Ok;
+      if (has_velocity_) velocity_ = current_.cam_from_world * last_.cam_from_world.inverse();
       const auto t2 = Clock::now();
       if (!localisation_only_ && need_keyframe()) {
         create_keyframe();
@@ -200,6 +224,7 @@ bool Tracker::initialise() {
     const map::KeyFrame* k = map_.keyframe(id);
     const auto& p = map_.add_point(k->unproject_world(i), id, i);
     current_.points[i] = p.id;
+    mark_unverified(p.id, i);
   }
   reference_ = id;
   last_keyframe_frame_ = current_.index;
@@ -361,10 +386,35 @@ bool Tracker::track_local_map(TrackStats& stats) {
     map::MapPoint* mp = map_.point(current_.points[i]);
     if (mp == nullptr || current_.outlier[i]) continue;
     ++mp->found;
-    ++inliers_;
+    // Only verified points carry the pose, so only they count towards tracking success.
+    if (!mp->unverified) ++inliers_;
   }
   stats.n_inliers = inliers_;
   return inliers_ >= kMinLocalInliers;
+}
+
+void Tracker::check_unverified_points(TrackStats& stats) {
+  for (std::size_t i = 0; i < current_.points.size(); ++i) {
+    map::MapPoint* mp = map_.point(current_.points[i]);
+    if (mp == nullptr || !mp->unverified) continue;
+    ++stats.n_unverified_matches;
+    if (current_.outlier[i]) {
+      ++mp->inconsistent;
+      continue;
+    }
+    ++stats.n_unverified_consistent;
+    ++mp->consistent;
+    if (mp->consistent >= kVerifyFrames &&
+        mp->inconsistent * kConsistentPerInconsistent <= mp->consistent) {
+      mp->unverified = false;
+      ++stats.n_points_verified;
+    }
+  }
+}
+
+void Tracker::mark_unverified(map::Id point, std::size_t keypoint) {
+  if (!current_.features.in_unknown(keypoint)) return;
+  if (map::MapPoint* mp = map_.point(point)) mp->unverified = true;
 }
 
 bool Tracker::need_keyframe() const {
@@ -396,6 +446,9 @@ bool Tracker::need_keyframe() const {
   const bool c1a = since >= settings_.max_frames_between_keyframes;
   const bool idle = !mapping_idle_ || mapping_idle_();
   const bool c1b = since >= settings_.min_frames_between_keyframes && idle;
+  // Under the geometric check inliers_ counts verified points only, so while the map has many
+  // unverified points keyframes come often (most are culled later). Counting the unverified
+  // matches too gave fewer keyframes and a worse trajectory on every preset tried.
   const bool c1c = inliers_ < 0.25 * ref_matches || need_close;
   const bool c2 = (inliers_ < ref_ratio * ref_matches || need_close) && inliers_ > 15;
   return (c1a || c1b || c1c) && c2;
@@ -426,6 +479,7 @@ void Tracker::create_keyframe() {
       const map::KeyFrame* k = map_.keyframe(id);
       const auto& p = map_.add_point(k->unproject_world(i), id, i);
       current_.points[i] = p.id;
+      mark_unverified(p.id, i);
     }
     ++n_points;
     if (d > settings_.close_depth && n_points > 100) break;

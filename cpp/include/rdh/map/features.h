@@ -7,6 +7,7 @@
 #include "rdh/orb/types.h"
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include <cstddef>
 #include <cstdint>
@@ -42,6 +43,9 @@ struct FrameFeatures {
   std::vector<double> depth;
   /// u - bf / depth; negative when there is no depth.
   std::vector<double> u_right;
+  /// Keypoints in pixels the thermal camera does not see, when the settings ask for the
+  /// geometric check (empty otherwise: no keypoint is).
+  std::vector<bool> unknown;
   /// Per-level scale factors and 1 / sigma^2 (sigma = scale^level).
   std::vector<double> scales;
   std::vector<double> inv_sigma2;
@@ -60,6 +64,11 @@ struct FrameFeatures {
   /// no upper bound).
   std::vector<std::size_t> in_area(double x, double y, double r, int min_level,
                                    int max_level) const;
+  bool in_unknown(std::size_t i) const { return i < unknown.size() && unknown[i]; }
+  /// Whether world point `x` seen from `cam_from_world` reprojects onto keypoint i within the
+  /// 95 % chi-square bound of its level (2 dof, or 3 with the virtual right coordinate).
+  bool reprojects(std::size_t i, const Eigen::Isometry3d& cam_from_world,
+                  const Eigen::Vector3d& x) const;
   /// Whether the pixel lies in the image.
   bool in_image(double u, double v) const {
     return u >= 0 && v >= 0 && u < camera.width && v < camera.height;

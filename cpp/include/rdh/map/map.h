@@ -82,6 +82,13 @@ struct MapPoint {
   /// Frames in whose view it was predicted, and frames where it was matched.
   int visible = 1;
   int found = 1;
+  /// Made from a keypoint the thermal camera did not see (settings `Mask.unknown:
+  /// geometric_check`): it might lie on a person, so it steers neither pose optimisation nor
+  /// bundle adjustment until enough frames have found it where a static point would be.
+  bool unverified = false;
+  /// Frames whose pose (from verified points) put it within / outside the chi-square bound.
+  int consistent = 0;
+  int inconsistent = 0;
   /// Markers for the tracker.
   long last_frame_seen = -1;
   long track_reference_frame = -1;

@@ -39,7 +39,7 @@
 namespace rdh::map {
 
 /// The format version this build writes and reads.
-constexpr std::uint32_t kMapFormatVersion = 1;
+constexpr std::uint32_t kMapFormatVersion = 2;
 
 /// What a map must agree with to be loaded (and what it records when saved).
 struct MapContext {

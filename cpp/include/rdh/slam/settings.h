@@ -28,6 +28,10 @@ struct SlamSettings {
   bool local_bundle_adjustment = true;
   bool keyframe_culling = true;
   bool triangulation = true;
+  /// Pixels the thermal camera does not see come as 128 in the mask: their keypoints are
+  /// used, but the points made from them wait for the geometric check (map.h) before they
+  /// steer the pose or bundle adjustment. Off: any non-zero mask pixel is blocked.
+  bool geometric_check = false;
   /// Local mapping runs synchronously after each keyframe and BA is single-threaded, so a run
   /// is repeatable.
   bool deterministic = true;

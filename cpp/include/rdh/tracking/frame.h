@@ -24,7 +24,9 @@ struct Frame {
   void clear_matches();
   /// Optimise `cam_from_world` against the matched points (Ceres, Huber, chi-square rounds):
   /// matches whose point has left the map are dropped, each other match's `outlier` flag is
-  /// set from the result. Returns the inliers (0, pose unchanged, with fewer than 3 matches).
+  /// set from the result. Matches of unverified points (map.h) do not enter the optimisation;
+  /// their flag says whether they reproject within the chi-square bound at the optimised pose.
+  /// Returns the inliers among the verified matches (0, pose unchanged, with fewer than 3).
   int optimise_pose(const map::Map& map, const map::FeatureCamera& camera);
 };
 

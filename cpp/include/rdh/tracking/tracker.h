@@ -47,6 +47,11 @@ struct TrackStats {
   int n_initial_matches = 0;
   int n_local_matches = 0;
   int n_inliers = 0;
+  /// Geometric check (settings geometric_check): matches of unverified points judged in this
+  /// frame, those within the chi-square bound, and points verified by this frame.
+  int n_unverified_matches = 0;
+  int n_unverified_consistent = 0;
+  int n_points_verified = 0;
   int n_keyframes = 0;
   int n_map_points = 0;
   /// Relocalisation (lost frames only): candidate keyframes from the place-recognition
@@ -123,6 +128,10 @@ class Tracker {
   /// Fill a new keyframe's BoW vector and direct index (no-op without a vocabulary).
   void add_bow(map::KeyFrame& keyframe) const;
   bool track_local_map(TrackStats& stats);
+  /// Count each unverified point's match as consistent or not and verify points.
+  void check_unverified_points(TrackStats& stats);
+  /// Mark the points just made from keypoints the thermal camera did not see.
+  void mark_unverified(map::Id point, std::size_t keypoint);
   bool need_keyframe() const;
   void create_keyframe();
   int optimise_pose();
