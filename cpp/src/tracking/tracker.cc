@@ -424,10 +424,12 @@ bool Tracker::need_keyframe() const {
   // ORB-SLAM2 asks for 2 (3) observations with a depth-backed one counting twice; in
   // keyframes that is 1 (2).
   const std::size_t min_obs = n_kf <= 2 ? 1 : 2;
+  // Verified points only, as in inliers_: under the geometric check the reference's unverified
+  // points would otherwise ask for a keyframe at every frame.
   int ref_matches = 0;
   for (map::Id pid : ref->points) {
     const map::MapPoint* mp = map_.point(pid);
-    if (mp != nullptr && mp->observations.size() >= min_obs) ++ref_matches;
+    if (mp != nullptr && !mp->unverified && mp->observations.size() >= min_obs) ++ref_matches;
   }
   int tracked_close = 0;
   int untracked_close = 0;
@@ -446,9 +448,6 @@ bool Tracker::need_keyframe() const {
   const bool c1a = since >= settings_.max_frames_between_keyframes;
   const bool idle = !mapping_idle_ || mapping_idle_();
   const bool c1b = since >= settings_.min_frames_between_keyframes && idle;
-  // Under the geometric check inliers_ counts verified points only, so while the map has many
-  // unverified points keyframes come often (most are culled later). Counting the unverified
-  // matches too gave fewer keyframes and a worse trajectory on every preset tried.
   const bool c1c = inliers_ < 0.25 * ref_matches || need_close;
   const bool c2 = (inliers_ < ref_ratio * ref_matches || need_close) && inliers_ > 15;
   return (c1a || c1b || c1c) && c2;
