@@ -10,8 +10,9 @@
 //!   position, always looking at a point 3 m ahead (TUM `*_halfsphere`).
 //! - `Rpy`: rotations about the three axes at an almost fixed position (TUM `*_rpy`).
 //! - `Loop`: a rounded rectangle through the room, the camera looking outwards at the walls at an
-//!   angle to the direction of travel, with a walking bob; it ends where it started, at rest at
-//!   both ends. Speed and turn rate change continuously: the walk speeds up and slows down over
+//!   angle to the direction of travel, with a walking bob; it comes back to where it started and
+//!   walks on `overlap` metres into a second lap (0: it ends at its start), at rest at both
+//!   ends. Speed and turn rate change continuously: the walk speeds up and slows down over
 //!   1.5 s, and the heading is the path's tangent averaged over 2 m, so it turns into and out
 //!   of each corner gradually.
 
@@ -48,6 +49,8 @@ pub enum Motion {
         corner: f64,
         /// Angle between the direction of travel and the view (positive = to the right).
         outward: f64,
+        /// Metres walked past the start into a second lap (0: the walk ends at its start).
+        overlap: f64,
     },
 }
 
@@ -64,7 +67,7 @@ pub struct CameraPath {
     pub pitch: f64,
     /// Rate multiplier of the periodic motions.
     pub speed: f64,
-    /// Sequence duration, seconds (the loop is traversed exactly once in it).
+    /// Sequence duration, seconds (the loop plus its overlap are walked in it).
     pub duration: f64,
     /// Phases of the shake.
     shake: [f64; 12],
@@ -119,6 +122,14 @@ impl CameraPath {
             Motion::Loop { half, corner, .. } => {
                 4.0 * (half[0] - corner) + 4.0 * (half[1] - corner) + TAU * corner
             }
+            _ => 0.0,
+        }
+    }
+
+    /// Length of the whole walk: the loop and its overlap (0 for other motions).
+    pub fn walk_length(&self) -> f64 {
+        match self.motion {
+            Motion::Loop { overlap, .. } => self.loop_length() + overlap.max(0.0),
             _ => 0.0,
         }
     }
@@ -193,10 +204,11 @@ impl CameraPath {
                 half,
                 corner,
                 outward,
+                ..
             } => {
                 let length = self.loop_length();
-                let (s, speed) = walk_progress(t, self.duration, length);
-                let (xy, _) = rounded_rect(center, half, corner, s);
+                let (s, speed) = walk_progress(t, self.duration, self.walk_length());
+                let (xy, _) = rounded_rect(center, half, corner, s.rem_euclid(length));
                 let heading = blended_heading(half, corner, s, length);
                 // Walking bob at 1.8 steps per second and a slow sway, both scaled by the speed
                 // so that the camera is at rest, level and at its start pose at both ends.
@@ -258,8 +270,9 @@ fn walk_progress(t: f64, duration: f64, length: f64) -> (f64, f64) {
 }
 
 /// The rounded rectangle's tangent angle averaged over `TURN_BLEND` metres of arc length around
-/// `s` (unwrapped: 0 at the start, 2 pi at the end). The window stays on the first and last
-/// straight half-sides at the ends, so the blended heading is exactly 0 (mod 2 pi) at both.
+/// `s` (unwrapped: 0 at the start, 2 pi after one lap, 2 pi more after each further lap). The
+/// window stays on the first and last straight half-sides at the start and at each return to
+/// it, so the blended heading is exactly 0 (mod 2 pi) there.
 fn blended_heading(half: [f64; 2], r: f64, s: f64, length: f64) -> f64 {
     let (a, b) = (half[0] - r, half[1] - r);
     let w = TURN_BLEND.min(2.0 * a).min(length);
@@ -267,10 +280,9 @@ fn blended_heading(half: [f64; 2], r: f64, s: f64, length: f64) -> f64 {
         return 0.0;
     }
     let arc = FRAC_PI_2 * r;
-    // Integral of the unwrapped tangent angle from 0 to u: constant on the straights, slope 1/r
-    // on the arcs; 0 before the start and 2 pi after the end, where the walk's straight
-    // continues.
-    let integral = |u: f64| {
+    // Integral of the unwrapped tangent angle from 0 to u within one lap (0 <= u <= length):
+    // constant on the straights, slope 1/r on the arcs.
+    let lap = |u: f64| {
         let pieces = [a, arc, 2.0 * b, arc, 2.0 * a, arc, 2.0 * b, arc, a];
         let mut acc = 0.0;
         let mut at = 0.0;
@@ -285,7 +297,16 @@ fn blended_heading(half: [f64; 2], r: f64, s: f64, length: f64) -> f64 {
             at += len;
             angle += slope * len;
         }
-        acc + TAU * (u - at)
+        acc
+    };
+    // Each lap adds 2 pi to the angle: the integral over n whole laps and a rest v is
+    // n I(L) + 2 pi L n (n - 1) / 2 + 2 pi n v + I(v), for any integer n (before the start,
+    // n = -1 gives the first straight continued backwards at angle 0).
+    let full = lap(length);
+    let integral = |u: f64| {
+        let n = (u / length).floor();
+        let v = (u - n * length).clamp(0.0, length);
+        n * full + TAU * length * n * (n - 1.0) / 2.0 + TAU * n * v + lap(v)
     };
     (integral(s + 0.5 * w) - integral(s - 0.5 * w)) / w
 }
@@ -338,6 +359,11 @@ fn rounded_rect(c: [f64; 2], half: [f64; 2], r: f64, s: f64) -> ([f64; 2], f64) 
 mod tests {
     use super::*;
 
+    /// The loop preset's walk as tests/loop_closing.rs renders it.
+    const LOOP_TEST_FRAMES: usize = 600;
+    const LOOP_TEST_OVERLAP: f64 = crate::world::LOOP_OVERLAP;
+    const LOOP_TEST_MAX_TURN: f64 = 1.2;
+
     fn max_rates(path: &CameraPath, duration: f64) -> (f64, f64) {
         let dt = 1.0 / 30.0;
         let (mut v, mut w) = (0.0f64, 0.0f64);
@@ -367,6 +393,7 @@ mod tests {
             half: [3.4, 2.4],
             corner: 1.0,
             outward: 0.9,
+            overlap: 0.0,
         };
         let path = CameraPath::new(motion, Point3::new(0.0, 0.0, 1.4), 0.0, -0.2, 1.0, 40.0, 1);
         assert!(path.loop_length() >= 20.0, "{}", path.loop_length());
@@ -399,8 +426,9 @@ mod tests {
             half: [3.4, 2.4],
             corner: 1.0,
             outward: 0.95,
+            overlap: LOOP_TEST_OVERLAP,
         };
-        let (frames, dt) = (600usize, 1.0 / 30.0);
+        let (frames, dt) = (LOOP_TEST_FRAMES, 1.0 / 30.0);
         let duration = (frames - 1) as f64 * dt;
         let path = CameraPath::new(
             motion,
@@ -431,15 +459,71 @@ mod tests {
             dw = dw.max((p[1].1 - p[0].1).norm());
             w_max = w_max.max(p[1].1.norm());
         }
-        eprintln!("loop at 600 frames: turn rate up to {w_max:.3} rad/s, changing by {dw:.3} rad/s and speed by {dv:.3} m/s between frames");
+        eprintln!("loop at {frames} frames: turn rate up to {w_max:.3} rad/s, changing by {dw:.3} rad/s and speed by {dv:.3} m/s between frames");
         // Walking bob and handheld shake included; a tangent-following heading's turn rate
         // steps by v/r (1 to 2 rad/s here) at the ends of each corner.
         assert!(dw < 0.15, "turn rate changes by {dw} rad/s between frames");
         assert!(dv < 0.15, "speed changes by {dv} m/s between frames");
-        assert!(w_max < 1.2, "turn rate {w_max} rad/s");
-        let (a, b) = (poses[0], poses[frames - 1]);
-        assert!((a.translation.vector - b.translation.vector).norm() < 0.005);
-        assert!(a.rotation.angle_to(&b.rotation) < 0.01);
+        assert!(w_max < LOOP_TEST_MAX_TURN, "turn rate {w_max} rad/s");
+        // The walk passes its start (within a frame's step) when one lap is done.
+        let pass = poses[frames / 2..]
+            .iter()
+            .map(|p| (p.translation.vector - poses[0].translation.vector).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(pass < 0.05, "passes {pass} m from the start");
+    }
+
+    #[test]
+    fn loop_overlap_walks_past_the_start_into_a_second_lap() {
+        let loop_motion = |overlap: f64| Motion::Loop {
+            center: [5.0, 4.0],
+            half: [3.4, 2.4],
+            corner: 1.0,
+            outward: 0.95,
+            overlap,
+        };
+        let start = Point3::new(0.0, 0.0, 1.4);
+        let path = CameraPath::new(loop_motion(5.0), start, 0.0, -0.2, 1.0, 30.0, 1);
+        assert!((path.walk_length() - path.loop_length() - 5.0).abs() < 1e-12);
+        let closed = CameraPath::new(loop_motion(0.0), start, 0.0, -0.2, 1.0, 30.0, 1);
+        // Arc length and heading at the start of the second lap match the first lap's start:
+        // the blended heading is periodic (2 pi per lap).
+        let mut len = 0.0;
+        let mut last = path.world_from_cam(0.0);
+        let (mut at_lap, mut nearest) = (0.0, f64::INFINITY);
+        for i in 1..=3000 {
+            let t = i as f64 * 0.01;
+            let cur = path.world_from_cam(t);
+            len += (cur.translation.vector - last.translation.vector)
+                .xy()
+                .norm();
+            let d = (cur.translation.vector - path.world_from_cam(0.0).translation.vector).norm();
+            if t > 15.0 && d < nearest {
+                (at_lap, nearest) = (len, d);
+            }
+            last = cur;
+        }
+        assert!((len - path.walk_length()).abs() < 0.3, "walked {len} m");
+        assert!(
+            (at_lap - path.loop_length()).abs() < 0.3,
+            "back at {at_lap} m"
+        );
+        assert!(nearest < 0.02, "passes {nearest} m from the start");
+        let (v, w) = max_rates(&path, 30.0);
+        assert!(v < 1.6 && w < 1.6, "speed {v} m/s, turn {w} rad/s");
+        // The end of the walk is the closed loop's first 5 m (same place, same heading).
+        let end = path.world_from_cam(30.0);
+        let s = 5.0;
+        let (xy, _) = rounded_rect([5.0, 4.0], [3.4, 2.4], 1.0, s);
+        assert!((end.translation.vector.xy() - nalgebra::Vector2::new(xy[0], xy[1])).norm() < 0.01);
+        let h = blended_heading([3.4, 2.4], 1.0, s, closed.loop_length());
+        let h2 = blended_heading(
+            [3.4, 2.4],
+            1.0,
+            s + closed.loop_length(),
+            closed.loop_length(),
+        );
+        assert!((h2 - h - TAU).abs() < 1e-9, "{h} {h2}");
     }
 
     #[test]

@@ -37,7 +37,8 @@ pub enum Preset {
     WalkingRpy,
     /// Two people sitting at a table and gesturing; the camera translates.
     Sitting,
-    /// A closed path of more than 20 m around a larger room, one walker and one standing person.
+    /// A closed path of more than 20 m around a larger room, walked once and then
+    /// [`LOOP_OVERLAP`] metres on past the start; one walker and one standing person.
     Loop,
     /// Two walkers and warm objects (radiator 48 °C, monitor 33 °C, lamp 40 °C).
     WarmDistractors,
@@ -210,6 +211,11 @@ pub struct SequenceConfig {
     pub depth: DepthModel,
 }
 
+/// Metres the loop preset walks past its start into a second lap, so that the keyframes of the
+/// return see the start's places for several metres (loop detection needs several consecutive
+/// keyframes to agree on a place).
+pub const LOOP_OVERLAP: f64 = 5.0;
+
 /// The default thermal range: black-hot over 20–36 °C puts skin (34 °C) at grey 32 and
 /// clothing (30.5–32 °C) at grey 64–88, inside the paper's person band [22, 95].
 pub const DEFAULT_THERMAL_RANGE: [f64; 2] = [20.0, 36.0];
@@ -375,8 +381,7 @@ impl World {
         };
         let preset = config.preset;
         let is_loop = preset == Preset::Loop;
-        // The loop ends at the last frame's timestamp, so that frame is back at the first
-        // frame's pose.
+        // The walk (the loop and its overlap) ends at the last frame's timestamp.
         let duration = if is_loop {
             config.frames.saturating_sub(1) as f64 / config.timing.fps
         } else {
@@ -480,6 +485,7 @@ impl World {
                 half: [3.4, 2.4],
                 corner: 1.0,
                 outward: 0.95,
+                overlap: LOOP_OVERLAP,
             },
         };
         let pitch = if is_loop { -0.22 } else { -0.2 };

@@ -524,19 +524,29 @@ fn every_preset_looks_at_a_furnished_room() {
 }
 
 #[test]
-fn loop_preset_returns_to_its_start_after_twenty_metres() {
+fn loop_preset_returns_to_its_start_after_twenty_metres_and_walks_on() {
     let c = config(Preset::Loop, 900, 0.1);
     let world = World::new(&c).unwrap();
     let poses: Vec<Pose> = (0..900)
         .map(|i| world.world_from_depth(world.stamps(i).depth))
         .collect();
-    let len: f64 = poses
-        .windows(2)
-        .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
-        .sum();
-    let gap = (poses[899].translation.vector - poses[0].translation.vector).norm();
-    assert!(len >= 20.0, "loop length {len}");
-    assert!(gap < 0.03, "ends {gap} m from the start");
+    let mut len = 0.0;
+    let (mut back_at, mut gap, mut angle) = (0.0, f64::INFINITY, 0.0);
+    for (i, w) in poses.windows(2).enumerate() {
+        len += (w[1].translation.vector - w[0].translation.vector).norm();
+        let d = (w[1].translation.vector - poses[0].translation.vector).norm();
+        if i > 450 && d < gap {
+            (back_at, gap, angle) = (len, d, w[1].rotation.angle_to(&poses[0].rotation));
+        }
+    }
+    assert!(back_at >= 20.0, "back at the start after {back_at} m");
+    assert!(gap < 0.03, "passes {gap} m from the start");
+    assert!(angle < 0.05, "passes the start {angle} rad off its view");
+    let on = len - back_at;
+    assert!(
+        (on - rdh_synth::world::LOOP_OVERLAP).abs() < 0.3,
+        "walks on {on} m past the start"
+    );
 }
 
 #[test]
