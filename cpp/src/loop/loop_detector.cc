@@ -1,13 +1,44 @@
 #include "rdh/loop/loop_detector.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 
 namespace rdh::loop {
 namespace {
 
 constexpr std::size_t kCovisiblesPerGroup = 10;
 
+bool tracing() { return loop_trace_enabled(); }
+
+void trace(const map::Map& map, map::Id keyframe, const std::set<map::Id>& exclude,
+           double min_score, std::size_t covisibles) {
+  const map::KeyFrame* kf = map.keyframe(keyframe);
+  // The three best-scoring keyframes outside the exclusion set, whatever the bar.
+  std::vector<std::pair<double, map::Id>> best;
+  for (const auto& [id, other] : map.keyframes()) {
+    if (exclude.count(id) != 0 || other.bow.empty()) continue;
+    best.emplace_back(place::l1_score(kf->bow, other.bow), id);
+  }
+  std::sort(best.rbegin(), best.rend());
+  std::fprintf(stderr, "loop-trace kf %ld frame %ld covisibles %zu min_score %.4f best:", keyframe,
+               kf->frame_index, covisibles, min_score);
+  for (std::size_t i = 0; i < best.size() && i < 3; ++i) {
+    std::fprintf(stderr, " kf %ld (frame %ld) %.4f", best[i].second,
+                 map.keyframe(best[i].second)->frame_index, best[i].first);
+  }
+  std::fprintf(stderr, "\n");
+}
+
 }  // namespace
+
+bool loop_trace_enabled() {
+  static const bool on = [] {
+    const char* v = std::getenv("RDH_LOOP_TRACE");
+    return v != nullptr && v[0] != '\0' && v[0] != '0';
+  }();
+  return on;
+}
 
 std::vector<map::Id> LoopDetector::detect(const map::Map& map, map::Id keyframe) {
   const map::KeyFrame* kf = map.keyframe(keyframe);
@@ -25,9 +56,16 @@ std::vector<map::Id> LoopDetector::detect(const map::Map& map, map::Id keyframe)
   for (const auto& [id, other] : map.keyframes()) {
     if (other.bad) exclude.insert(id);
   }
+  if (tracing()) trace(map, keyframe, exclude, min_score, covisible.size());
   const auto candidates = map.database().loop_candidates(
       kf->bow, exclude, min_score,
       [&map](place::KeyframeId id) { return map.best_covisibles(id, kCovisiblesPerGroup); });
+  if (tracing()) {
+    for (const auto& c : candidates) {
+      std::fprintf(stderr, "loop-trace   candidate kf %ld (frame %ld) score %.4f group %.4f\n",
+                   c.keyframe, map.keyframe(c.keyframe)->frame_index, c.score, c.group_score);
+    }
+  }
   if (candidates.empty()) {
     groups_.clear();
     return {};
@@ -60,6 +98,13 @@ std::vector<map::Id> LoopDetector::detect(const map::Map& map, map::Id keyframe)
     if (!consistent_with_any) next.push_back({group.keyframes, 0});
   }
   groups_ = std::move(next);
+  if (tracing()) {
+    std::fprintf(stderr, "loop-trace   groups:");
+    for (const auto& g : groups_) {
+      std::fprintf(stderr, " [%zu kfs, consistency %d]", g.keyframes.size(), g.consistency);
+    }
+    std::fprintf(stderr, " enough %zu\n", enough.size());
+  }
   return enough;
 }
 

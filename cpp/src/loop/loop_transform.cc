@@ -7,6 +7,7 @@
 #include "rdh/tracking/projection_search.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <set>
 
 namespace rdh::loop {
@@ -32,6 +33,11 @@ int optimise_against_matches(tracking::Frame& f, const map::Map& map,
 }  // namespace
 
 void LoopClosing::count_rejected(RejectStage stage, int bow, int ransac, int inliers) {
+  if (loop_trace_enabled()) {
+    static const char* const names[] = {"bow", "ransac", "inliers"};
+    std::fprintf(stderr, "loop-trace   rejected at %s: bow %d ransac %d inliers %d\n",
+                 names[static_cast<int>(stage)], bow, ransac, inliers);
+  }
   std::lock_guard<std::mutex> lock(state_mutex_);
   ++stats_.transform_rejected;
   switch (stage) {
@@ -58,6 +64,10 @@ bool LoopClosing::compute_loop(map::Id keyframe, const std::vector<map::Id>& can
   for (map::Id candidate : candidates) {
     const map::KeyFrame* loop_kf = map_.keyframe(candidate);
     if (loop_kf == nullptr || loop_kf->bad) continue;
+    if (loop_trace_enabled()) {
+      std::fprintf(stderr, "loop-trace   verifying kf %ld (frame %ld) against kf %ld (frame %ld)\n",
+                   keyframe, kf->frame_index, candidate, loop_kf->frame_index);
+    }
     // The keyframe as a frame with no matches: its keypoints are matched afresh to the loop
     // side's points.
     tracking::Frame f;

@@ -15,6 +15,10 @@
 
 namespace rdh::loop {
 
+/// Whether RDH_LOOP_TRACE is set (not empty, not 0): the detector and the loop transform then
+/// write one stderr line per keyframe and per candidate (diagnosis of loops not found).
+bool loop_trace_enabled();
+
 /// The detector's memory of the previous keyframe's candidate groups.
 class LoopDetector {
  public:
