@@ -1,0 +1,87 @@
+//! Loop closing end to end (issue 7): the synthetic `loop` preset walks a 21.5 m loop around a
+//! room and on past its start into a second lap; `rdhslam run` must detect the revisit, close
+//! the loop (run.json says when) and end with an ATE at least 3x lower than the same run with
+//! `--no-loop-closing`.
+//!
+//! The walk is rendered at 0.75 scale (depth 384x318): at full scale the render costs ~770
+//! CPU-s, at 0.5 scale tracking is lost in the first corner (frames 120-470).
+//!
+//! NOT COMPILED YET (tests/pending/ is outside Cargo's test discovery): its exact steps passed
+//! when run by hand with the release CLI (loop closed at frame 511 with the keyframe of frame
+//! 66; ATE 2.31 cm with loop closing, 12.97 cm without), but it has not been run through
+//! `cargo test` (dev profile) yet. Move it to tests/loop_closing.rs once
+//! `cargo test --test loop_closing -- --ignored --nocapture` has passed.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::{ate, rdhslam, run_json, synth};
+
+/// Frames of the rendered walk (30 fps).
+const FRAMES: usize = 600;
+/// Image scale of the render.
+const SCALE: &str = "0.75";
+
+#[test]
+#[ignore = "renders 600 frames of the loop preset (270 CPU-s) and runs them twice: ~5 min"]
+fn loop_preset_loop_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("loop");
+    synth(&seq, "loop", FRAMES, &["--scale", SCALE]);
+    let s = seq.to_str().unwrap();
+    let (with, without) = (dir.path().join("with"), dir.path().join("without"));
+    let common = ["--deterministic", "--no-map", "-q"];
+    rdhslam(&[&["run", s, with.to_str().unwrap()][..], &common].concat());
+    rdhslam(
+        &[
+            &["run", s, without.to_str().unwrap(), "--no-loop-closing"][..],
+            &common,
+        ]
+        .concat(),
+    );
+    let j = run_json(&with);
+    let lc = &j["loop_closing"];
+    println!("loop closing counters: {}", lc["counters"]);
+    let loops = lc["loops"].as_array().unwrap();
+    for l in loops {
+        println!(
+            "loop closed at frame {} (keyframe {}) with the keyframe of frame {} (keyframe {}): \
+             {} BoW matches, {} RANSAC inliers, {} inliers, corrected by {:.3} m / {:.2} deg, \
+             {} points fused, global BA done: {}",
+            l["frame_index"],
+            l["keyframe"],
+            l["loop_frame_index"],
+            l["loop_keyframe"],
+            l["bow_matches"],
+            l["ransac_inliers"],
+            l["inliers"],
+            l["correction_m"].as_f64().unwrap(),
+            l["correction_deg"].as_f64().unwrap(),
+            l["points_fused"],
+            l["global_ba_done"],
+        );
+    }
+    let (a, na) = ate(&seq, &with);
+    let (b, nb) = ate(&seq, &without);
+    println!(
+        "loop preset ({FRAMES} frames, scale {SCALE}): ATE RMSE {:.2} cm with loop closing ({na} poses), \
+         {:.2} cm without ({nb} poses), ratio {:.2}",
+        a * 100.0,
+        b * 100.0,
+        b / a
+    );
+    assert_eq!(j["states"]["lost"], 0, "frames lost with loop closing");
+    assert_eq!(run_json(&without)["states"]["lost"], 0, "frames lost without");
+    assert_eq!((na, nb), (FRAMES, FRAMES), "every frame tracked");
+    assert!(!loops.is_empty(), "no loop closed: {}", lc["counters"]);
+    assert_eq!(lc["counters"]["loops_closed"].as_u64().unwrap() as usize, loops.len());
+    // The loop is closed on the return: the detecting keyframe is late in the walk, the matched
+    // one early.
+    let l = &loops[0];
+    let (at, to) = (
+        l["frame_index"].as_u64().unwrap() as usize,
+        l["loop_frame_index"].as_u64().unwrap() as usize,
+    );
+    assert!(at > FRAMES / 2 && to < FRAMES / 4, "loop from frame {at} to {to}");
+    assert!(a * 3.0 <= b, "ATE {a} m with loop closing, {b} m without");
+}
