@@ -23,7 +23,7 @@ pub enum PresetArg {
     WalkingRpy,
     /// Two people sitting at a table, gesturing; the camera translates.
     Sitting,
-    /// A 21.5 m loop around a 10 x 8 m room, back to the start (closes at the last frame).
+    /// A 21.5 m loop around a 10 x 8 m room, back past the start and 5 m on into a second lap.
     Loop,
     /// Two walkers plus warm objects: radiator 48 °C, monitor 33 °C, lamp 40 °C.
     WarmDistractors,
@@ -96,7 +96,7 @@ pub struct SynthArgs {
     /// Rig: the paper's, or one with a wide thermal lens.
     #[arg(long, value_enum, default_value_t = RigArg::Paper)]
     pub rig: RigArg,
-    /// Rate multiplier of the camera motion (the loop preset always closes at the last frame).
+    /// Rate multiplier of the camera motion (the loop preset always walks its loop plus 5 m).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
     /// Number of people, 0–4 (default: the preset's).

@@ -2,7 +2,15 @@
 
 #include "rdh/optim/pose_optimizer.h"
 
+#include <algorithm>
+
 namespace rdh::tracking {
+namespace {
+
+// Below this many verified matches the pose cannot rest on them alone.
+constexpr std::size_t kMinVerifiedMatches = 40;
+
+}  // namespace
 
 int Frame::matched_inliers() const {
   int n = 0;
@@ -20,15 +28,11 @@ void Frame::clear_matches() {
 int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) {
   std::vector<optim::PoseObservation> obs;
   std::vector<std::size_t> index;
-  std::vector<std::size_t> unverified;
+  std::vector<bool> is_unverified;
   for (std::size_t i = 0; i < points.size(); ++i) {
     const map::MapPoint* mp = map.point(points[i]);
     if (mp == nullptr) {
       points[i] = map::kNone;
-      continue;
-    }
-    if (mp->unverified) {
-      unverified.push_back(i);
       continue;
     }
     optim::PoseObservation o;
@@ -41,19 +45,34 @@ int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) 
     }
     obs.push_back(o);
     index.push_back(i);
+    is_unverified.push_back(mp->unverified);
   }
-  if (obs.size() < 3) {
-    for (std::size_t i : unverified) outlier[i] = true;
+  const auto n_unverified =
+      static_cast<std::size_t>(std::count(is_unverified.begin(), is_unverified.end(), true));
+  pose_from_unverified = n_unverified > 0 && obs.size() - n_unverified < kMinVerifiedMatches;
+  // Unverified matches are judged by the pose the others give, without steering it.
+  std::vector<optim::PoseObservation> used;
+  std::vector<std::size_t> used_index;
+  std::vector<std::size_t> judged;
+  for (std::size_t k = 0; k < obs.size(); ++k) {
+    if (is_unverified[k] && !pose_from_unverified) {
+      judged.push_back(index[k]);
+    } else {
+      used.push_back(obs[k]);
+      used_index.push_back(index[k]);
+    }
+  }
+  if (used.size() < 3) {
+    for (std::size_t i : judged) outlier[i] = true;
     return 0;
   }
   optim::PoseOptimSettings ps;
   ps.bf = camera.bf;
-  const auto r = optim::optimize_pose(obs, {camera.fx, camera.fy, camera.cx, camera.cy},
+  const auto r = optim::optimize_pose(used, {camera.fx, camera.fy, camera.cx, camera.cy},
                                       map::to_pose_vector(cam_from_world), ps);
   cam_from_world = map::from_pose_vector(r.cam_from_world);
-  for (std::size_t k = 0; k < index.size(); ++k) outlier[index[k]] = !r.inliers[k];
-  // Unverified matches are judged by the pose the others gave, without steering it.
-  for (std::size_t i : unverified) {
+  for (std::size_t k = 0; k < used_index.size(); ++k) outlier[used_index[k]] = !r.inliers[k];
+  for (std::size_t i : judged) {
     outlier[i] = !features.reprojects(i, cam_from_world, map.point(points[i])->position);
   }
   return r.n_inliers;

@@ -386,14 +386,16 @@ bool Tracker::track_local_map(TrackStats& stats) {
     map::MapPoint* mp = map_.point(current_.points[i]);
     if (mp == nullptr || current_.outlier[i]) continue;
     ++mp->found;
-    // Only verified points carry the pose, so only they count towards tracking success.
-    if (!mp->unverified) ++inliers_;
+    // Only the points that carried the pose count towards tracking success.
+    if (!mp->unverified || current_.pose_from_unverified) ++inliers_;
   }
   stats.n_inliers = inliers_;
   return inliers_ >= kMinLocalInliers;
 }
 
 void Tracker::check_unverified_points(TrackStats& stats) {
+  // A pose the unverified points helped to make cannot judge them.
+  if (current_.pose_from_unverified) return;
   for (std::size_t i = 0; i < current_.points.size(); ++i) {
     map::MapPoint* mp = map_.point(current_.points[i]);
     if (mp == nullptr || !mp->unverified) continue;

@@ -17,6 +17,8 @@ struct Frame {
   map::Isometry cam_from_world = map::Isometry::Identity();
   std::vector<map::Id> points;
   std::vector<bool> outlier;
+  /// The last optimise_pose had too few verified matches and used the unverified ones too.
+  bool pose_from_unverified = false;
 
   /// Map points matched and not flagged outliers.
   int matched_inliers() const;
@@ -26,7 +28,9 @@ struct Frame {
   /// matches whose point has left the map are dropped, each other match's `outlier` flag is
   /// set from the result. Matches of unverified points (map.h) do not enter the optimisation;
   /// their flag says whether they reproject within the chi-square bound at the optimised pose.
-  /// Returns the inliers among the verified matches (0, pose unchanged, with fewer than 3).
+  /// With fewer than kMinVerifiedMatches verified matches (a turn into a part of the scene the
+  /// thermal camera has not seen) the unverified ones are used too, as without the check.
+  /// Returns the inliers among the matches used (0, pose unchanged, with fewer than 3).
   int optimise_pose(const map::Map& map, const map::FeatureCamera& camera);
 };
 

@@ -5,12 +5,6 @@
 //!
 //! The walk is rendered at 0.75 scale (depth 384x318): at full scale the render costs ~770
 //! CPU-s, at 0.5 scale tracking is lost in the first corner (frames 120-470).
-//!
-//! NOT COMPILED YET (tests/pending/ is outside Cargo's test discovery): its exact steps passed
-//! when run by hand with the release CLI (loop closed at frame 511 with the keyframe of frame
-//! 66; ATE 2.31 cm with loop closing, 12.97 cm without), but it has not been run through
-//! `cargo test` (dev profile) yet. Move it to tests/loop_closing.rs once
-//! `cargo test --test loop_closing -- --ignored --nocapture` has passed.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -71,10 +65,17 @@ fn loop_preset_loop_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
         b / a
     );
     assert_eq!(j["states"]["lost"], 0, "frames lost with loop closing");
-    assert_eq!(run_json(&without)["states"]["lost"], 0, "frames lost without");
+    assert_eq!(
+        run_json(&without)["states"]["lost"],
+        0,
+        "frames lost without"
+    );
     assert_eq!((na, nb), (FRAMES, FRAMES), "every frame tracked");
     assert!(!loops.is_empty(), "no loop closed: {}", lc["counters"]);
-    assert_eq!(lc["counters"]["loops_closed"].as_u64().unwrap() as usize, loops.len());
+    assert_eq!(
+        lc["counters"]["loops_closed"].as_u64().unwrap() as usize,
+        loops.len()
+    );
     // The loop is closed on the return: the detecting keyframe is late in the walk, the matched
     // one early.
     let l = &loops[0];
@@ -82,6 +83,9 @@ fn loop_preset_loop_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
         l["frame_index"].as_u64().unwrap() as usize,
         l["loop_frame_index"].as_u64().unwrap() as usize,
     );
-    assert!(at > FRAMES / 2 && to < FRAMES / 4, "loop from frame {at} to {to}");
+    assert!(
+        at > FRAMES / 2 && to < FRAMES / 4,
+        "loop from frame {at} to {to}"
+    );
     assert!(a * 3.0 <= b, "ATE {a} m with loop closing, {b} m without");
 }
