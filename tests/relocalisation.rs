@@ -116,25 +116,12 @@ fn check_relocalisation(
     stamps: &[f64],
     deterministic: bool,
 ) {
-    // Pixels outside the paper rig's thermal view are used as static here. Under the default
-    // geometric check most points start unverified, so keyframes come at almost every frame
-    // (most are culled later); the map then holds a keyframe of frame 148, 22.7 cm from the
-    // first frame back, which place recognition rightly finds, and the test could no longer
-    // tell recognition over the whole map from the newest keyframes.
-    let settings = out.with_extension("settings.yaml");
-    let s = rdhslam::pipeline::settings::RunSettings {
-        unknown: rdhslam::mask::UnknownPolicy::Static,
-        ..Default::default()
-    };
-    std::fs::write(&settings, s.to_yaml()).unwrap();
     let mut args = vec![
         "run",
         cut.to_str().unwrap(),
         out.to_str().unwrap(),
         "--no-map",
         "-q",
-        "--settings",
-        settings.to_str().unwrap(),
     ];
     if deterministic {
         args.push("--deterministic");
@@ -219,11 +206,9 @@ fn check_relocalisation(
     assert_eq!(method, "Relocalisation");
     assert!(candidates >= 1, "no place-recognition candidates");
     // A map of many keyframes, and place recognition found one of the place returned to: near
-    // it, and made long before the gap (the newest keyframes are elsewhere on the path). Since
-    // triangulation adds far points, tracking holds longer and the map has 9 keyframes (12
-    // before); 8 still leaves the newest keyframes far from the place.
+    // it, and made long before the gap (the newest keyframes are elsewhere on the path).
     assert!(
-        run["keyframes_in_map"].as_u64().unwrap() >= 8,
+        run["keyframes_in_map"].as_u64().unwrap() >= 10,
         "too small a map: {} keyframes",
         run["keyframes_in_map"]
     );

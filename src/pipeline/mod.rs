@@ -176,7 +176,11 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
     let mut frames = Vec::with_capacity(total);
     let strip_at = feature_strip::strip_frames(total, config.feature_strip);
     let mut strip = Vec::with_capacity(strip_at.len());
-    let strip_undistorter = Undistorter::new(&rig.depth)?;
+    let strip_undistorter = if strip_at.is_empty() {
+        None
+    } else {
+        Some(Undistorter::new(&rig.depth)?)
+    };
     // Reading, registration and masking of the next frames run in their own thread while the
     // current one is tracked; frames arrive in order, so results do not depend on timing.
     std::thread::scope(|scope| -> Result<()> {
@@ -211,9 +215,11 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
                     frame.timestamp,
                 )
                 .with_context(|| format!("tracking frame {index}"))?;
-            if strip_at.contains(&index) {
+            if let (true, Some(undistorter)) =
+                (strip_at.contains(&index), strip_undistorter.as_ref())
+            {
                 let person = match &frame.person {
-                    Some(p) => Some(strip_undistorter.labels(p.clone())?),
+                    Some(p) => Some(undistorter.labels(p.clone())?),
                     None => None,
                 };
                 strip.push(feature_strip::capture_tile(

@@ -229,8 +229,14 @@ void triangulate_pair(map::Map& map, map::Id keyframe, map::Id n,
   result.matches += static_cast<long>(matches.size());
 
   // Decide per match how to place the point; the linear ones are solved in one OpenCV call.
+  struct Placed {
+    std::size_t i;
+    std::size_t j;
+    Eigen::Vector3d x;
+    bool triangulated;
+  };
   std::vector<std::pair<std::size_t, std::size_t>> linear;
-  std::vector<std::pair<std::pair<std::size_t, std::size_t>, Eigen::Vector3d>> placed;
+  std::vector<Placed> placed;
   for (const auto& [i, j] : matches) {
     const Eigen::Vector3d ra = bearing_in_world(*kf, i);
     const Eigen::Vector3d rb = bearing_in_world(*other, j);
@@ -242,9 +248,9 @@ void triangulate_pair(map::Map& map, map::Id keyframe, map::Id n,
         (any_depth || rays_cos < kMinParallaxCos)) {
       linear.emplace_back(i, j);
     } else if (depth_cos_a <= 1.0 && depth_cos_a <= depth_cos_b) {
-      placed.push_back({{i, j}, kf->unproject_world(i)});
+      placed.push_back({i, j, kf->unproject_world(i), false});
     } else if (depth_cos_b <= 1.0) {
-      placed.push_back({{i, j}, other->unproject_world(j)});
+      placed.push_back({i, j, other->unproject_world(j), false});
     }
   }
   if (!linear.empty()) {
@@ -271,14 +277,14 @@ void triangulate_pair(map::Map& map, map::Id keyframe, map::Id n,
       const Eigen::Vector3d x(homogeneous.at<double>(0, c) / w,
                               homogeneous.at<double>(1, c) / w,
                               homogeneous.at<double>(2, c) / w);
-      if (x.allFinite()) placed.push_back({linear[k], x});
+      if (x.allFinite()) placed.push_back({linear[k].first, linear[k].second, x, true});
     }
   }
-  std::sort(placed.begin(), placed.end(),
-            [](const auto& l, const auto& r) { return l.first < r.first; });
+  std::sort(placed.begin(), placed.end(), [](const Placed& l, const Placed& r) {
+    return std::make_pair(l.i, l.j) < std::make_pair(r.i, r.j);
+  });
 
-  for (const auto& [pair, x] : placed) {
-    const auto [i, j] = pair;
+  for (const auto& [i, j, x, was_linear] : placed) {
     kf = map.keyframe(keyframe);
     other = map.keyframe(n);
     if (!free_keypoint(map, *kf, i) || !free_keypoint(map, *other, j)) continue;
@@ -287,7 +293,6 @@ void triangulate_pair(map::Map& map, map::Id keyframe, map::Id n,
       continue;
     }
     if (!scale_consistent(*kf, i, *other, j, x)) continue;
-    const bool was_linear = std::binary_search(linear.begin(), linear.end(), pair);
     const map::Id pid = map.add_point(x, keyframe, i).id;
     map.add_observation(pid, n, j);
     map.update_descriptor(pid);
