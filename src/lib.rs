@@ -2,7 +2,8 @@
 //!
 //! The root package is the facade: it re-exports the stage crates, owns the one `cxx` bridge to
 //! the C++ backend ([`ffi`], used only by its safe wrapper [`slam`]), the pipeline that ties the
-//! stages together ([`pipeline`]) and the plots.
+//! stages together ([`pipeline`]), the plots and the ghost measurement of dense maps against
+//! synthetic ground truth ([`ghosts`]).
 
 pub use rdh_core as core;
 pub use rdh_eval as eval;
@@ -10,6 +11,7 @@ pub use rdh_mask as mask;
 pub use rdh_register as register;
 
 pub mod ffi;
+pub mod ghosts;
 pub mod pipeline;
 pub mod plot;
 pub mod slam;

@@ -4,21 +4,20 @@
 //! the written files are what run.json says, and OctoMap reads the `.ot`/`.bt` back.
 //!
 //! Map points are compared in the ground-truth world: the SLAM world (the first keyframe's camera)
-//! is moved there with the first keyframe's true pose.
+//! is moved there with the first keyframe's true pose. The measurement itself is library code
+//! ([`rdhslam::ghosts`]), shared with `rdhslam bench`.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
 
 use common::{rdhslam, run_json, synth, BIN};
-use nalgebra::Point3;
-use rdh_synth::people::PartShape;
-use rdhslam::core::sequence::{read_depth_png, read_gray_png};
 use rdhslam::core::tum::read_tum;
-use rdhslam::core::Rig;
 use rdhslam::eval::Alignment;
-use rdhslam::pipeline::undistort::Undistorter;
+use rdhslam::ghosts::point_grid::PointGrid;
+use rdhslam::ghosts::static_surface::true_static_surface;
+use rdhslam::ghosts::truth_frame::{self, map_in_truth};
+use rdhslam::ghosts::GhostReference;
 use rdhslam::slam::read_octomap_info;
-use std::collections::{HashMap, HashSet};
 use std::path::Path;
 use std::process::Command;
 
@@ -77,173 +76,11 @@ fn pcd_points(path: &Path) -> usize {
     n
 }
 
-/// SLAM world -> ground-truth world: the first keyframe's true pose times its SLAM pose
-/// inverted (Umeyama on the keyframe positions is degenerate on a short, nearly straight path:
-/// the rotation about the direction of travel is free).
+/// SLAM world -> ground-truth world (see [`rdhslam::ghosts::truth_frame`]).
 fn slam_to_truth(seq: &Path, out: &Path) -> Alignment {
     let gt = read_tum(&seq.join("groundtruth.txt")).unwrap();
     let kf = read_tum(&out.join("KeyFrameTrajectory.txt")).unwrap();
-    let first = &kf.poses[0];
-    let g = gt
-        .poses
-        .iter()
-        .find(|g| (g.timestamp - first.timestamp).abs() < 1e-4)
-        .expect("keyframe stamp in the ground truth");
-    Alignment::from_pose(&(g.world_from_cam * first.world_from_cam.inverse()))
-}
-
-/// Bodies of every person at every frame, each with a box grown by `margin` for a quick reject.
-struct Bodies {
-    people: Vec<([f64; 3], [f64; 3], rdh_synth::PersonGeometry)>,
-}
-
-impl Bodies {
-    fn read(seq: &Path, margin: f64) -> Self {
-        let frames = rdh_synth::read_people_jsonl(&seq.join("people.jsonl")).unwrap();
-        let mut people = Vec::new();
-        for f in frames {
-            for p in f.people {
-                let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-                let mut grow = |c: [f64; 3], r: f64| {
-                    for i in 0..3 {
-                        lo[i] = lo[i].min(c[i] - r - margin);
-                        hi[i] = hi[i].max(c[i] + r + margin);
-                    }
-                };
-                for part in &p.parts {
-                    match &part.shape {
-                        PartShape::Capsule { a, b, radius } => {
-                            grow(*a, *radius);
-                            grow(*b, *radius);
-                        }
-                        PartShape::Sphere { center, radius } => grow(*center, *radius),
-                        PartShape::Ellipsoid { center, radii, .. } => {
-                            grow(*center, radii.iter().copied().fold(0.0, f64::max))
-                        }
-                    }
-                }
-                people.push((lo, hi, p));
-            }
-        }
-        Bodies { people }
-    }
-
-    /// Whether `p` is within `d` of any body at any frame (`d` <= the box margin).
-    fn near(&self, p: &Point3<f64>, d: f64) -> bool {
-        self.people.iter().any(|(lo, hi, person)| {
-            (0..3).all(|i| p[i] >= lo[i] && p[i] <= hi[i]) && person.distance(p) <= d
-        })
-    }
-}
-
-/// Points hashed into cubic cells, for "is there a point within `d`" queries (`d` <= the cell).
-struct PointGrid {
-    cell: f64,
-    cells: HashMap<(i64, i64, i64), Vec<Point3<f64>>>,
-}
-
-impl PointGrid {
-    fn key(p: &Point3<f64>, s: f64) -> (i64, i64, i64) {
-        (
-            (p.x / s).floor() as i64,
-            (p.y / s).floor() as i64,
-            (p.z / s).floor() as i64,
-        )
-    }
-
-    fn new(points: impl IntoIterator<Item = Point3<f64>>, cell: f64) -> Self {
-        let mut cells: HashMap<_, Vec<_>> = HashMap::new();
-        for p in points {
-            cells.entry(Self::key(&p, cell)).or_default().push(p);
-        }
-        PointGrid { cell, cells }
-    }
-
-    fn near(&self, p: &Point3<f64>, d: f64) -> bool {
-        let (a, b, c) = Self::key(p, self.cell);
-        (-1..=1).any(|i| {
-            (-1..=1).any(|j| {
-                (-1..=1).any(|k| {
-                    self.cells
-                        .get(&(a + i, b + j, c + k))
-                        .is_some_and(|q| q.iter().any(|q| (q - p).norm() <= d))
-                })
-            })
-        })
-    }
-}
-
-/// The map's points moved to the true world.
-fn map_in_truth(map: &[[f32; 3]], align: &Alignment) -> Vec<Point3<f64>> {
-    map.iter()
-        .map(|p| {
-            align.transform_point(&Point3::new(
-                f64::from(p[0]),
-                f64::from(p[1]),
-                f64::from(p[2]),
-            ))
-        })
-        .collect()
-}
-
-/// The true static surface in the true world: noise-free depth without the true person pixels
-/// (0.5–4.5 m, every `step`th pixel and row) of the frames whose timestamp `keep` accepts, one
-/// sample per 1 cm cell.
-fn true_static_surface(seq: &Path, step: usize, keep: impl Fn(f64) -> bool) -> Vec<Point3<f64>> {
-    let rig = Rig::read(&seq.join("calibration.yaml")).unwrap();
-    let undistorter = Undistorter::new(&rig.depth).unwrap();
-    let (w, h) = (rig.depth.width, rig.depth.height);
-    let gt = read_tum(&seq.join("groundtruth.txt")).unwrap();
-    let truth_lines = std::fs::read_to_string(seq.join("truth.txt")).unwrap();
-    let mut seen = HashSet::new();
-    let mut points = Vec::new();
-    for line in truth_lines.lines().filter(|l| !l.starts_with('#')) {
-        let f: Vec<&str> = line.split_whitespace().collect();
-        let t: f64 = f[0].parse().unwrap();
-        if !keep(t) {
-            continue;
-        }
-        let pose = gt
-            .poses
-            .iter()
-            .find(|g| (g.timestamp - t).abs() < 1e-4)
-            .unwrap()
-            .world_from_cam;
-        let mask = read_gray_png(&seq.join(f[1])).unwrap().data;
-        let depth = read_depth_png(&seq.join(f[2])).unwrap();
-        let depth: Vec<f32> = depth.data.iter().map(|&d| f32::from(d) * 1e-3).collect();
-        let depth = undistorter.depth(depth).unwrap();
-        let mask = undistorter.labels(mask).unwrap();
-        for v in (0..h).step_by(step) {
-            for u in (0..w).step_by(step) {
-                let i = v * w + u;
-                let z = f64::from(depth[i]);
-                if !(0.5..=4.5).contains(&z) || mask[i] != 0 {
-                    continue;
-                }
-                let p_in_cam = Point3::new(
-                    (u as f64 - rig.depth.cx) / rig.depth.fx * z,
-                    (v as f64 - rig.depth.cy) / rig.depth.fy * z,
-                    z,
-                );
-                let p = pose * p_in_cam;
-                if seen.insert(PointGrid::key(&p, 0.01)) {
-                    points.push(p);
-                }
-            }
-        }
-    }
-    points
-}
-
-/// Ghost shares of the map (in the true world): (points within 5 cm of a body at any frame, as
-/// the issue words it; those of them also farther than 3 cm from the true static surface seen
-/// at any frame, i.e. not the floor under a walker's feet or a wall beside them).
-fn ghost_shares(bodies: &Bodies, map: &[Point3<f64>], surface: &PointGrid) -> (f64, f64) {
-    let near_body: Vec<&Point3<f64>> = map.iter().filter(|p| bodies.near(p, 0.05)).collect();
-    let off_surface = near_body.iter().filter(|p| !surface.near(p, 0.03)).count();
-    let n = map.len().max(1) as f64;
-    (near_body.len() as f64 / n, off_surface as f64 / n)
+    truth_frame::slam_to_truth(&gt, &kf).unwrap()
 }
 
 /// Share of the true static surface seen at the keyframes (every 4th pixel, one sample per
@@ -251,7 +88,7 @@ fn ghost_shares(bodies: &Bodies, map: &[Point3<f64>], surface: &PointGrid) -> (f
 fn completeness(seq: &Path, out: &Path, map: &PointGrid) -> f64 {
     let kf = read_tum(&out.join("KeyFrameTrajectory.txt")).unwrap();
     let at_keyframe = |t: f64| kf.poses.iter().any(|k| (k.timestamp - t).abs() < 1e-4);
-    let surface = true_static_surface(seq, 4, at_keyframe);
+    let surface = true_static_surface(seq, 4, at_keyframe).unwrap();
     let covered = surface.iter().filter(|p| map.near(p, 0.03)).count();
     covered as f64 / surface.len().max(1) as f64
 }
@@ -355,14 +192,14 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
         "-q",
     ]);
 
-    let bodies = Bodies::read(&seq, 0.05);
-    let surface = PointGrid::new(true_static_surface(&seq, 2, |_| true), 0.03);
+    let reference = GhostReference::read(&seq).unwrap();
     let mut shares = Vec::new();
     for (name, out) in [("thermal mask", &masked), ("no mask", &plain)] {
         let ply = check_files(out);
         let align = slam_to_truth(&seq, out);
         let map = map_in_truth(&ply, &align);
-        let (near_body, ghost) = ghost_shares(&bodies, &map, &surface);
+        let shares_of_map = reference.shares(&map);
+        let (near_body, ghost) = (shares_of_map.near_body, shares_of_map.ghosts);
         let complete = completeness(&seq, out, &PointGrid::new(map.iter().copied(), 0.03));
         let j = run_json(out);
         let st = &j["dense"]["stats"];

@@ -1,8 +1,11 @@
 //! `rdhslam bench`: the benchmark suite. Every synthetic preset is rendered for several seeds
-//! and run with the thermal mask and without it (deterministic mode, no dense map); a real
-//! sequence with ground truth can be added (run without the mask: it has no thermal stream).
-//! Prints a markdown table of medians over the seeds and writes it with the per-run figures to
-//! `OUT/bench.md` and `OUT/bench.json`.
+//! and run with the thermal mask and without it (deterministic mode, no dense map during the
+//! run, so the timing columns are the tracker's); a real sequence with ground truth can be added
+//! (run without the mask: it has no thermal stream). After each synthetic run its dense map is
+//! rebuilt from its keyframes (`rdhslam map` with the default settings, the map `rdhslam run`
+//! makes) and its ghost share measured against the sequence's true bodies and static surface
+//! ([`rdhslam::ghosts`]); `--no-ghosts` skips that. Prints a markdown table of medians over the
+//! seeds and writes it with the per-run figures to `OUT/bench.md` and `OUT/bench.json`.
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -10,6 +13,10 @@ use rdh_synth::world::{Preset, RigChoice, SequenceConfig};
 use rdhslam::core::atomic::write_atomic;
 use rdhslam::core::tum::read_tum;
 use rdhslam::eval::{ape, rpe, AlignMode, ApeOptions, RpeOptions};
+use rdhslam::ghosts::truth_frame::{map_in_truth, slam_to_truth};
+use rdhslam::ghosts::GhostReference;
+use rdhslam::pipeline::dense::DenseSettings;
+use rdhslam::pipeline::rebuild::rebuild_map;
 use rdhslam::pipeline::settings::RunSettings;
 use rdhslam::pipeline::{report, run as run_pipeline, MaskSource, RunConfig};
 use rdhslam::slam::TrackingState;
@@ -58,6 +65,26 @@ pub struct BenchArgs {
     /// sharing the CPU with the frame reader; pipeline FPS then includes the reading.
     #[arg(long)]
     pub preload: bool,
+    /// Skip the ghost columns: no dense map is rebuilt after the synthetic runs and no ghost
+    /// share measured (the dense map and the measurement add a few seconds per run; see
+    /// `ms_dense_map` and `ms_ghosts` in OUT/bench.json).
+    #[arg(long)]
+    pub no_ghosts: bool,
+}
+
+/// The ghosts of one run's dense map.
+#[derive(Clone, Debug, serde::Serialize)]
+struct GhostFigures {
+    /// Points of the dense map (after the statistical and voxel filters).
+    points: usize,
+    /// Share of them within 5 cm of a true body at any frame.
+    near_body_share: f64,
+    /// Share of them near a body and farther than 3 cm from the true static surface.
+    ghost_share: f64,
+    /// Rebuilding the dense map from the run's keyframes, ms.
+    ms_dense_map: f64,
+    /// Measuring its ghosts (the sequence's reference is read once per sequence), ms.
+    ms_ghosts: f64,
 }
 
 /// What one run measured.
@@ -72,6 +99,8 @@ struct RunFigures {
     /// Thread CPU time of tracking: what the wall time would be on an idle machine.
     tracking_cpu_median_ms: f64,
     fps: f64,
+    /// The dense map's ghosts (synthetic runs unless `--no-ghosts`).
+    ghosts: Option<GhostFigures>,
 }
 
 /// One table row's runs: per seed, with and without the mask.
@@ -82,6 +111,8 @@ struct Row {
     seeds: Vec<u64>,
     masked: Vec<RunFigures>,
     unmasked: Vec<RunFigures>,
+    /// Reading the true bodies and static surface of each seed's sequence, ms.
+    ms_ghost_reference: Vec<f64>,
 }
 
 fn parse_presets(names: &[String]) -> Result<Vec<Preset>> {
@@ -124,6 +155,7 @@ fn run_one(
     settings: &RunSettings,
     mask: MaskSource,
     preload: bool,
+    ghosts: Option<&GhostReference>,
     out: &Path,
 ) -> Result<RunFigures> {
     let config = RunConfig {
@@ -164,6 +196,10 @@ fn run_one(
         .map(|f| f.slam.cpu_ms_tracking())
         .collect();
     let (cpu_median, _) = report::median_mean(&cpu);
+    let ghosts = match ghosts {
+        Some(reference) => Some(measure_ghosts(sequence, out, reference, &gt)?),
+        None => None,
+    };
     Ok(RunFigures {
         ate_rmse_m: ate.stats.rmse,
         rpe_rmse_m: rpe.stats.rmse,
@@ -177,6 +213,38 @@ fn run_one(
         tracking_mean_ms: mean,
         tracking_cpu_median_ms: cpu_median,
         fps: output.frames.len() as f64 / wall.max(1e-9),
+        ghosts,
+    })
+}
+
+/// Rebuild the dense map of the run in `out` (default settings) and measure its ghosts.
+fn measure_ghosts(
+    sequence: &Path,
+    out: &Path,
+    reference: &GhostReference,
+    gt: &rdhslam::core::Trajectory,
+) -> Result<GhostFigures> {
+    let start = Instant::now();
+    let map = rebuild_map(out, &DenseSettings::default(), |_, _| {})
+        .with_context(|| format!("dense map of the run {}", out.display()))?;
+    let ms_dense_map = start.elapsed().as_secs_f64() * 1e3;
+    let start = Instant::now();
+    let kf_path = out.join("KeyFrameTrajectory.txt");
+    let keyframes = read_tum(&kf_path).with_context(|| format!("reading {}", kf_path.display()))?;
+    let align = slam_to_truth(gt, &keyframes).with_context(|| {
+        format!(
+            "placing the map of {} in the true world of {}",
+            out.display(),
+            sequence.display()
+        )
+    })?;
+    let shares = reference.shares(&map_in_truth(&map.cloud.xyz, &align));
+    Ok(GhostFigures {
+        points: shares.points,
+        near_body_share: shares.near_body,
+        ghost_share: shares.ghosts,
+        ms_dense_map,
+        ms_ghosts: start.elapsed().as_secs_f64() * 1e3,
     })
 }
 
@@ -196,8 +264,9 @@ fn table(rows: &[Row]) -> String {
     let mut s = String::from(
         "| sequence | rig | seeds | frames | ATE masked [cm] | ATE unmasked [cm] | ratio | \
          RPE masked [cm/frame] | RPE unmasked [cm/frame] | tracked masked | tracked unmasked | \
+         ghosts masked [%] | ghosts unmasked [%] | \
          tracking median [ms] | tracking CPU median [ms] | pipeline FPS |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let m =
@@ -219,8 +288,18 @@ fn table(rows: &[Row]) -> String {
             median(runs.iter().map(|f| f.tracked as f64).collect())
                 .map_or_else(|| "–".to_owned(), |t| format!("{t:.0}/{frames}"))
         };
+        // Ghost share: median over the runs that measured it ("–" when none did).
+        let ghosts = |runs: &[RunFigures]| {
+            median(
+                runs.iter()
+                    .filter_map(|f| f.ghosts.as_ref())
+                    .filter(|g| g.points > 0)
+                    .map(|g| g.ghost_share)
+                    .collect(),
+            )
+        };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.sequence,
             r.rig,
             r.seeds.len().max(1),
@@ -232,6 +311,8 @@ fn table(rows: &[Row]) -> String {
             cell(m(|f| f.rpe_rmse_m, &r.unmasked), 100.0, 3),
             tracked(&r.masked),
             tracked(&r.unmasked),
+            cell(ghosts(&r.masked), 100.0, 2),
+            cell(ghosts(&r.unmasked), 100.0, 2),
             cell(m(|f| f.tracking_median_ms, timed), 1.0, 1),
             cell(m(|f| f.tracking_cpu_median_ms, timed), 1.0, 1),
             cell(m(|f| f.fps, timed), 1.0, 1),
@@ -273,6 +354,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
             seeds: args.seeds.clone(),
             masked: Vec::new(),
             unmasked: Vec::new(),
+            ms_ghost_reference: Vec::new(),
         };
         for &seed in &args.seeds {
             let name = format!(
@@ -290,6 +372,17 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
                 ..SequenceConfig::default()
             };
             ensure_sequence(&config, &seq, &bar)?;
+            let reference = if args.no_ghosts {
+                None
+            } else {
+                bar.set_message(format!("{name}: true bodies and static surface"));
+                let start = Instant::now();
+                let reference = GhostReference::read(&seq)
+                    .with_context(|| format!("ghost reference of {}", seq.display()))?;
+                row.ms_ghost_reference
+                    .push(start.elapsed().as_secs_f64() * 1e3);
+                Some(reference)
+            };
             let runs = args.out.join("runs").join(&name);
             for (mask, dir, into) in [
                 (MaskSource::Thermal, "masked", &mut row.masked),
@@ -302,6 +395,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
                     &settings,
                     mask,
                     args.preload,
+                    reference.as_ref(),
                     &runs.join(dir),
                 )?);
                 bar.inc(1);
@@ -320,6 +414,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
             &settings,
             MaskSource::None,
             args.preload,
+            None,
             &args.out.join("runs").join(&name).join("unmasked"),
         )?;
         bar.inc(1);
@@ -329,6 +424,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
             seeds: Vec::new(),
             masked: Vec::new(),
             unmasked: vec![figures],
+            ms_ghost_reference: Vec::new(),
         });
     }
     bar.finish_and_clear();
@@ -338,10 +434,17 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
     } else {
         "frames read beside tracking, so tracking shared the CPU with the reader"
     };
+    let ghosts = if args.no_ghosts {
+        "ghosts not measured (--no-ghosts)"
+    } else {
+        "ghosts = share of the dense map's points (rebuilt from the run's keyframes with the \
+         default dense settings) within 5 cm of a true body at any frame and farther than 3 cm \
+         from the true static surface (synthetic sequences only)"
+    };
     let header = format!(
         "Deterministic runs, medians over seeds; ATE = RMSE after SE(3) alignment, RPE = RMSE \
          of the frame-to-frame translation error; tracking = per-frame time of the SLAM core \
-         without local mapping; {timing}.\n\n"
+         without local mapping; {timing}; {ghosts}.\n\n"
     );
     write_atomic(
         &args.out.join("bench.md"),
