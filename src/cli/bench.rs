@@ -196,10 +196,9 @@ fn run_one(
         .map(|f| f.slam.cpu_ms_tracking())
         .collect();
     let (cpu_median, _) = report::median_mean(&cpu);
-    let ghosts = match ghosts {
-        Some(reference) => Some(measure_ghosts(sequence, out, reference, &gt)?),
-        None => None,
-    };
+    let ghosts = ghosts
+        .map(|reference| measure_ghosts(sequence, out, reference, &gt))
+        .transpose()?;
     Ok(RunFigures {
         ate_rmse_m: ate.stats.rmse,
         rpe_rmse_m: rpe.stats.rmse,
@@ -459,4 +458,62 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
         println!("wrote {}", args.out.join("bench.md").display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn figures(ghost_share: Option<f64>) -> RunFigures {
+        RunFigures {
+            ate_rmse_m: 0.01,
+            rpe_rmse_m: 0.001,
+            frames: 10,
+            tracked: 10,
+            tracking_median_ms: 20.0,
+            tracking_mean_ms: 21.0,
+            tracking_cpu_median_ms: 19.0,
+            fps: 30.0,
+            ghosts: ghost_share.map(|g| GhostFigures {
+                points: 1000,
+                near_body_share: g + 0.01,
+                ghost_share: g,
+                ms_dense_map: 1.0,
+                ms_ghosts: 1.0,
+            }),
+        }
+    }
+
+    #[test]
+    fn ghost_columns_are_medians_over_seeds_or_a_dash() {
+        let rows = [
+            Row {
+                sequence: "walking_xyz".to_owned(),
+                rig: "paper".to_owned(),
+                seeds: vec![1, 2, 3],
+                masked: [0.001, 0.004, 0.002].map(|g| figures(Some(g))).to_vec(),
+                unmasked: [0.2, 0.1, 0.3].map(|g| figures(Some(g))).to_vec(),
+                ms_ghost_reference: vec![1.0; 3],
+            },
+            Row {
+                sequence: "real".to_owned(),
+                rig: "real (no thermal)".to_owned(),
+                seeds: Vec::new(),
+                masked: Vec::new(),
+                unmasked: vec![figures(None)],
+                ms_ghost_reference: Vec::new(),
+            },
+        ];
+        let t = table(&rows);
+        let lines: Vec<&str> = t.lines().collect();
+        let header: Vec<&str> = lines[0].split('|').map(str::trim).collect();
+        let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        let (gm, gu) = (col("ghosts masked [%]"), col("ghosts unmasked [%]"));
+        assert_eq!(lines[1].matches("---").count(), header.len() - 2);
+        let synth: Vec<&str> = lines[2].split('|').map(str::trim).collect();
+        assert_eq!((synth[gm], synth[gu]), ("0.20", "20.00"));
+        let real: Vec<&str> = lines[3].split('|').map(str::trim).collect();
+        assert_eq!(real.len(), header.len());
+        assert_eq!((real[gm], real[gu]), ("–", "–"));
+    }
 }
