@@ -60,7 +60,7 @@ pub enum Command {
     Map(map::MapArgs),
     /// The benchmark suite: synthetic presets over several seeds with and without the thermal
     /// mask (plus an optional real sequence); prints and writes a markdown table of ATE, RPE,
-    /// tracked frames, tracking time and pipeline speed.
+    /// tracked frames, the dense map's ghost share, tracking time and pipeline speed.
     Bench(bench::BenchArgs),
     /// Place-recognition vocabularies (DBoW2 text format, as ORB-SLAM2's ORBvoc.txt): train
     /// one from images, or describe one.
