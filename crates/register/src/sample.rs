@@ -248,6 +248,7 @@ impl Taps {
             }
             return;
         }
+        prefetch_rows::<C>(image, &self.pixel[..n], &self.down[..n]);
         let taps = self.pixel[..n].iter().zip(&self.down[..n]);
         let words = self.g00[..n]
             .iter_mut()
@@ -288,6 +289,37 @@ impl Taps {
             out[j] = if z[j] > 0.0 { word } else { 0 };
         }
     }
+}
+
+/// One tap in this many is prefetched. Consecutive taps lie about 9 bytes apart (a depth
+/// pixel covers about 3 colour pixels), so this is about one hint per 64-byte cache line;
+/// measured on the paper rig, 8 beat 2, 4, 6 and 16.
+const PREFETCH_STEP: usize = 8;
+
+/// Ask the cache for the image bytes of a row's taps, top and bottom image row, before the
+/// gather reads them.
+///
+/// The colour image (6 MB at 1920x1080) does not fit the core's L2; each depth row reads two
+/// image rows, and without the hints the gather waits on their cache lines one by one.
+#[inline(always)]
+fn prefetch_rows<const C: usize>(image: &[u8], pixel: &[u32], down: &[u32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let last = image.len().saturating_sub(1);
+        let base = image.as_ptr();
+        for (&p, &d) in pixel.iter().zip(down).step_by(PREFETCH_STEP) {
+            let top = (p as usize * C).min(last);
+            let bottom = ((p + d) as usize * C).min(last);
+            // SAFETY: both offsets are inside `image` (a prefetch never faults anyway).
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(base.add(top).cast());
+                _mm_prefetch::<_MM_HINT_T0>(base.add(bottom).cast());
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (image, pixel, down);
 }
 
 /// The bits of a word that hold `C` channels.

@@ -326,16 +326,13 @@ impl Target {
             }
             if occlusion {
                 let (z, cell) = (&self.row.z[lo..hi], &self.row.cell[lo..hi]);
+                let last = self.zbuf.len() - 1;
                 for (&zt, &c) in z.iter().zip(cell) {
-                    // Cells are clamped into the grid; the branch stores rarely, so a cell
-                    // hit by consecutive pixels does not chain loads on stores.
-                    if zt > 0.0 {
-                        if let Some(b) = self.zbuf.get_mut(c as usize) {
-                            if zt < *b {
-                                *b = zt;
-                            }
-                        }
-                    }
+                    // Branch-free: whether a point is nearer than its cell's is a coin toss
+                    // on a flat surface, and the mispredictions cost more than the store.
+                    let zt = if zt > 0.0 { zt } else { f32::INFINITY };
+                    let b = &mut self.zbuf[(c as usize).min(last)];
+                    *b = if zt < *b { zt } else { *b };
                 }
             }
             let (lo, hi) = (a + lo, a + hi);
