@@ -309,3 +309,83 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
     );
     assert!(ot.free_leaves > 0 && ot.occupied_leaves > 0);
 }
+
+#[test]
+fn free_space_check_keeps_walkers_outside_the_thermal_view_out_of_the_map() {
+    // The paper rig's thermal camera sees about a tenth of the depth frame: walkers outside
+    // it are "unknown" pixels, and only the free-space check (keyframes that see through
+    // them) keeps them out of the dense map.
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("walking");
+    synth(&seq, "walking_xyz", 90, &["--rig", "paper"]);
+    let plain = dir.path().join("unchecked");
+    rdhslam(&[
+        "run",
+        seq.to_str().unwrap(),
+        plain.to_str().unwrap(),
+        "--deterministic",
+        "--no-free-space-check",
+        "-q",
+    ]);
+    let checked = dir.path().join("checked");
+    rdhslam(&[
+        "map",
+        plain.to_str().unwrap(),
+        "--out",
+        checked.to_str().unwrap(),
+        "-q",
+    ]);
+    let reference = GhostReference::read(&seq).unwrap();
+    let align = slam_to_truth(&seq, &plain);
+    let mut figures = Vec::new();
+    for (name, ply, stats) in [
+        (
+            "unchecked",
+            read_ply(&plain.join("map.ply")),
+            run_json(&plain)["dense"]["stats"].clone(),
+        ),
+        (
+            "checked",
+            read_ply(&checked.join("map.ply")),
+            serde_json::from_str::<serde_json::Value>(
+                &std::fs::read_to_string(checked.join("map.json")).unwrap(),
+            )
+            .unwrap()["stats"]
+                .clone(),
+        ),
+    ] {
+        let map = map_in_truth(&ply, &align);
+        let ghosts = reference.shares(&map).ghosts;
+        let complete = completeness(&seq, &plain, &PointGrid::new(map.iter().copied(), 0.03));
+        println!(
+            "{name}: {} points, ghosts {:.2}%, completeness {:.1}%; unknown points {}, dropped \
+             by the free-space check {} ({:.0} ms)",
+            ply.len(),
+            ghosts * 100.0,
+            complete * 100.0,
+            stats["points_unknown"],
+            stats["points_free_space_dropped"],
+            stats["ms_free_space"].as_f64().unwrap()
+        );
+        figures.push((
+            ghosts,
+            complete,
+            stats["points_free_space_dropped"].as_u64().unwrap(),
+        ));
+    }
+    let ((g_off, c_off, d_off), (g_on, c_on, d_on)) = (figures[0], figures[1]);
+    assert_eq!(d_off, 0, "the check was off");
+    assert!(d_on > 0, "the check dropped nothing");
+    assert!(
+        g_off >= 0.03,
+        "ghost share {g_off} without the check: no walkers to test on"
+    );
+    assert!(
+        g_on <= 0.005,
+        "ghost share {g_on} with the check (without: {g_off})"
+    );
+    assert!(
+        c_on >= c_off - 0.02,
+        "completeness {c_on} with the check, {c_off} without: static surface lost"
+    );
+}

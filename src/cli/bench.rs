@@ -43,8 +43,9 @@ pub struct BenchArgs {
     /// Seeds of the synthetic sequences, comma-separated; the table shows medians over them.
     #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
     pub seeds: Vec<u64>,
-    /// Frames per synthetic sequence (30 per second).
-    #[arg(long, default_value_t = 300)]
+    /// Frames per synthetic sequence (30 per second). The default keeps the whole suite
+    /// (18 sequences, each run twice) near half an hour on 2 cores; `scripts/demo` runs 300.
+    #[arg(long, default_value_t = 150)]
     pub frames: usize,
     /// Rig of the synthetic sequences.
     #[arg(long, value_enum, default_value_t = RigArg::Paper)]

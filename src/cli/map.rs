@@ -29,6 +29,11 @@ pub struct MapArgs {
     /// Also remove the pixels the mask marks unknown (outside the thermal view).
     #[arg(long)]
     pub drop_unknown: bool,
+    /// Keep the unknown pixels' points that other keyframes see through (by default they are
+    /// dropped: outside the thermal view that is how a person who walked on is told from a
+    /// wall).
+    #[arg(long)]
+    pub no_free_space_check: bool,
     /// Ignore depths beyond M metres.
     #[arg(long, value_name = "M", default_value_t = DenseSettings::default().max_depth)]
     pub max_depth: f64,
@@ -56,6 +61,7 @@ pub fn run(args: &MapArgs, quiet: bool) -> Result<()> {
         stride: args.stride,
         mask_dilation: args.mask_dilation,
         drop_unknown: args.drop_unknown,
+        free_space_check: !args.no_free_space_check,
         max_depth: args.max_depth,
         outlier_k: args.outlier_k,
         outlier_stddev: args.outlier_stddev,

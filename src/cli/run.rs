@@ -66,6 +66,11 @@ pub struct RunArgs {
     /// thermal registration, so without a margin they leave a thin shell of the person in the map.
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub mask_dilation: usize,
+    /// Keep the dense map's points from unknown pixels (outside the thermal view) even where
+    /// other keyframes see through them; by default they are dropped, which is what keeps
+    /// people who walk outside the thermal view out of the map.
+    #[arg(long)]
+    pub no_free_space_check: bool,
     /// Save the final sparse map (keyframes, map points, covisibility) to FILE, a versioned
     /// binary file that --load-map reads.
     #[arg(long, value_name = "FILE")]
@@ -124,6 +129,7 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
         preload: args.preload,
         dense: (!args.no_map).then(|| DenseSettings {
             mask_dilation: args.mask_dilation,
+            free_space_check: !args.no_free_space_check,
             insertion: match args.map_insertion {
                 MapInsertion::Points => Insertion::Points,
                 MapInsertion::Rays => Insertion::Rays,

@@ -7,11 +7,14 @@
 //! do pixels without a registered colour or without depth; the rest — every `stride`-th pixel in
 //! both directions of the undistorted (ideal pinhole) depth and colour images, the images the
 //! tracker saw — is back-projected, `p_in_cam = z K^-1 (u, v, 1)`, and kept in the camera frame,
-//! keyed by the keyframe's timestamp. Only keyframes are stored (about 0.8 MB each at stride 2).
+//! keyed by the keyframe's timestamp, with which of its points came from unknown pixels and
+//! its depth on the stride grid. Only keyframes are stored (about 1 MB each at stride 2).
 //!
 //! **At the end** ([`DenseMapper::build`], after `SlamSystem::finish`): every keyframe still in
 //! the map is moved to the world with its *final* optimised pose (`p_in_world = world_from_cam *
-//! p_in_cam`); culled keyframes are left out. Because the camera-frame clouds are kept, building
+//! p_in_cam`); culled keyframes are left out. Unknown points that other keyframes see through
+//! are left out too (`free_space_check`, [`super::free_space`]): outside the thermal view that
+//! is what tells a walker from a wall. Because the camera-frame clouds are kept, building
 //! again with corrected poses (after a loop closure) gives the corrected map. The stitched cloud
 //! goes through PCL's StatisticalOutlierRemoval (k = 50, 1.0 sigma) and VoxelGrid (1.5 cm); that
 //! cloud is `map.ply`/`map.pcd`. The ColorOcTree (1.5 cm) is filled in one of two ways:
@@ -26,6 +29,7 @@
 //! the keyframe poses; keyframe timestamps equal the captured frames' depth timestamps exactly.
 
 use super::cloud_io::{write_pcd, write_ply};
+use super::free_space::{dynamic_points, grow_drops, DepthView, View, GROW_RINGS};
 use super::undistort::Undistorter;
 use crate::slam::{
     statistical_outlier_filter, voxel_filter, ColoredCloud, OctomapBuilder, OctomapInfo, Pinhole,
@@ -55,6 +59,9 @@ pub struct DenseSettings {
     pub mask_dilation: usize,
     /// Also remove pixels the mask marks unknown (128, outside the thermal view).
     pub drop_unknown: bool,
+    /// Drop the unknown pixels' points that other keyframes see through (people who walked on;
+    /// see [`super::free_space`]).
+    pub free_space_check: bool,
     /// Depths beyond this are not used, metres.
     pub max_depth: f64,
     /// Statistical filter: neighbours.
@@ -75,6 +82,7 @@ impl Default for DenseSettings {
             stride: 2,
             mask_dilation: 3,
             drop_unknown: false,
+            free_space_check: true,
             max_depth: 8.0,
             outlier_k: 50,
             outlier_stddev: 1.0,
@@ -94,6 +102,12 @@ pub struct DenseStats {
     pub keyframes_used: usize,
     /// Keyframes of the final trajectory with no captured cloud (should be 0).
     pub keyframes_missing: usize,
+    /// Points captured from unknown pixels (outside the thermal view), in the keyframes used.
+    pub points_unknown: usize,
+    /// Of them, the points the free-space check dropped (seen through by other keyframes).
+    pub points_free_space_dropped: usize,
+    /// The free-space check, ms.
+    pub ms_free_space: f64,
     /// Points of the stitched keyframe clouds.
     pub points_stitched: usize,
     /// After the statistical outlier filter.
@@ -154,6 +168,19 @@ impl std::fmt::Debug for DenseMap {
     }
 }
 
+/// One captured keyframe.
+#[derive(Debug)]
+struct Captured {
+    /// Its points in its camera frame.
+    cloud: ColoredCloud,
+    /// Per point, whether its pixel was unknown (outside the thermal view).
+    unknown: Vec<bool>,
+    /// Its depth on the stride grid (empty without the free-space check).
+    depth: DepthView,
+    /// Per point, its sample index on that grid.
+    samples: Vec<u32>,
+}
+
 /// Collects keyframe clouds during a run and builds the map at its end.
 #[derive(Debug)]
 pub struct DenseMapper {
@@ -161,8 +188,8 @@ pub struct DenseMapper {
     camera: Pinhole,
     width: usize,
     height: usize,
-    /// Camera-frame clouds by the bits of the keyframe timestamp.
-    clouds: HashMap<u64, ColoredCloud>,
+    /// Captured keyframes by the bits of their timestamp.
+    clouds: HashMap<u64, Captured>,
     ms_capture: f64,
 }
 
@@ -220,6 +247,10 @@ impl DenseMapper {
         );
         let rgb = undistorter.rgb(rdh.rgb.data.clone())?;
         let rgb_valid = undistorter.labels(rdh.rgb_valid.data.clone())?;
+        let unknown = match person {
+            Some(mask) => Some(undistorter.labels(mask.to_vec())?),
+            None => None,
+        };
         let blocked = match person {
             None => None,
             Some(mask) => {
@@ -242,6 +273,8 @@ impl DenseMapper {
         let cam = self.camera;
         let max_depth = self.settings.max_depth as f32;
         let mut cloud = ColoredCloud::with_capacity((w / s + 1) * (h / s + 1));
+        let mut unknown_points = Vec::with_capacity(cloud.xyz.capacity());
+        let mut samples = Vec::with_capacity(cloud.xyz.capacity());
         for v in (0..h).step_by(s) {
             for u in (0..w).step_by(s) {
                 let i = v * w + u;
@@ -255,9 +288,22 @@ impl DenseMapper {
                 let x = ((u as f64 - cam.cx) / cam.fx) as f32 * z;
                 let y = ((v as f64 - cam.cy) / cam.fy) as f32 * z;
                 cloud.push([x, y, z], [rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]]);
+                unknown_points.push(unknown.as_ref().is_some_and(|m| m[i] == 128));
+                samples.push(((v / s) * w.div_ceil(s) + u / s) as u32);
             }
         }
-        if self.clouds.insert(timestamp.to_bits(), cloud).is_some() {
+        let depth = if self.settings.free_space_check && person.is_some() {
+            DepthView::decimate(depth, w, h, s, max_depth)
+        } else {
+            DepthView::default()
+        };
+        let captured = Captured {
+            cloud,
+            unknown: unknown_points,
+            depth,
+            samples,
+        };
+        if self.clouds.insert(timestamp.to_bits(), captured).is_some() {
             bail!("dense capture: keyframe timestamp {timestamp} captured twice");
         }
         self.ms_capture += super::ms(t);
@@ -272,25 +318,42 @@ impl DenseMapper {
             ms_capture: self.ms_capture,
             ..DenseStats::default()
         };
-        // Stitch; `spans[j]` = (first point, end, camera centre) of keyframe j.
-        let t = Instant::now();
-        let total: usize = keyframes
+        let used: Vec<(&rdh_core::StampedPose, &Captured)> = keyframes
             .poses
             .iter()
-            .filter_map(|k| self.clouds.get(&k.timestamp.to_bits()))
-            .map(ColoredCloud::len)
+            .filter_map(|k| Some((k, self.clouds.get(&k.timestamp.to_bits())?)))
+            .collect();
+        stats.keyframes_used = used.len();
+        stats.keyframes_missing = keyframes.len() - used.len();
+        stats.points_unknown = used
+            .iter()
+            .map(|(_, c)| c.unknown.iter().filter(|&&u| u).count())
             .sum();
+        let t = Instant::now();
+        let dropped = self.free_space_drops(&used);
+        stats.points_free_space_dropped = dropped
+            .iter()
+            .map(|d| d.iter().filter(|&&x| x).count())
+            .sum();
+        stats.ms_free_space = super::ms(t);
+        // Stitch; `spans[j]` = (first point, end, camera centre) of keyframe j.
+        let t = Instant::now();
+        let total: usize = used.iter().map(|(_, c)| c.cloud.len()).sum::<usize>()
+            - stats.points_free_space_dropped;
         let mut stitched = ColoredCloud::with_capacity(total);
-        let mut spans = Vec::with_capacity(keyframes.len());
-        for kf in &keyframes.poses {
-            let Some(cloud) = self.clouds.get(&kf.timestamp.to_bits()) else {
-                stats.keyframes_missing += 1;
-                continue;
-            };
-            stats.keyframes_used += 1;
+        let mut spans = Vec::with_capacity(used.len());
+        for (j, (kf, captured)) in used.iter().enumerate() {
+            let cloud = &captured.cloud;
             let start = stitched.len();
             let m = kf.world_from_cam.to_homogeneous().cast::<f32>();
-            for (p, c) in cloud.xyz.iter().zip(&cloud.rgb) {
+            let keep = cloud
+                .xyz
+                .iter()
+                .zip(&cloud.rgb)
+                .enumerate()
+                .filter(|(i, _)| !dropped[j].get(*i).copied().unwrap_or(false))
+                .map(|(_, pc)| pc);
+            for (p, c) in keep {
                 let q = [
                     m[(0, 0)] * p[0] + m[(0, 1)] * p[1] + m[(0, 2)] * p[2] + m[(0, 3)],
                     m[(1, 0)] * p[0] + m[(1, 1)] * p[1] + m[(1, 2)] * p[2] + m[(1, 3)],
@@ -353,6 +416,36 @@ impl DenseMapper {
             stats,
             settings: set.clone(),
         })
+    }
+}
+
+impl DenseMapper {
+    /// Per keyframe of `used` (in keyframe order), which of its points the free-space check
+    /// drops (all `false` without the check).
+    fn free_space_drops(&self, used: &[(&rdh_core::StampedPose, &Captured)]) -> Vec<Vec<bool>> {
+        if !self.settings.free_space_check {
+            return used
+                .iter()
+                .map(|(_, c)| vec![false; c.cloud.len()])
+                .collect();
+        }
+        let views: Vec<View<'_>> = used
+            .iter()
+            .map(|(k, c)| View {
+                world_from_cam: &k.world_from_cam,
+                depth: &c.depth,
+            })
+            .collect();
+        used.iter()
+            .enumerate()
+            .map(|(j, (_, c))| {
+                let mut drop = dynamic_points(&views, j, &self.camera, &c.cloud.xyz, &c.unknown);
+                let z: Vec<f32> = c.cloud.xyz.iter().map(|p| p[2]).collect();
+                let grid = (c.depth.width, c.depth.height);
+                grow_drops(&mut drop, &c.samples, &c.unknown, &z, grid, GROW_RINGS);
+                drop
+            })
+            .collect()
     }
 }
 

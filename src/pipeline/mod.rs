@@ -13,6 +13,7 @@ pub mod cloud_io;
 pub mod dense;
 pub mod dense_worker;
 pub mod feature_strip;
+pub mod free_space;
 pub mod map_files;
 pub mod rebuild;
 pub mod report;
