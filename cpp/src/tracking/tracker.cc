@@ -394,8 +394,10 @@ bool Tracker::track_local_map(TrackStats& stats) {
 }
 
 void Tracker::check_unverified_points(TrackStats& stats) {
-  // A pose the unverified points helped to make cannot judge them.
-  if (current_.pose_from_unverified) return;
+  // A pose the unverified points helped to make judges them too: its robust optimisation
+  // rejects the points that disagree with the majority, and without it a view whose thermal
+  // part holds too few static points (people sitting in it) never verifies a point, so its
+  // bundle adjustments never refine anything.
   for (std::size_t i = 0; i < current_.points.size(); ++i) {
     map::MapPoint* mp = map_.point(current_.points[i]);
     if (mp == nullptr || !mp->unverified) continue;
