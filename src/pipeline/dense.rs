@@ -29,7 +29,7 @@
 //! the keyframe poses; keyframe timestamps equal the captured frames' depth timestamps exactly.
 
 use super::cloud_io::{write_pcd, write_ply};
-use super::free_space::{dynamic_points, grow_drops, DepthView, View, GROW_RINGS};
+use super::free_space::{dynamic_points, grow_drops, transform, DepthView, View, GROW_RINGS};
 use super::undistort::Undistorter;
 use crate::slam::{
     statistical_outlier_filter, voxel_filter, ColoredCloud, OctomapBuilder, OctomapInfo, Pinhole,
@@ -310,6 +310,40 @@ impl DenseMapper {
         Ok(())
     }
 
+    /// Per keyframe of `used` (in keyframe order), which of its points the free-space check
+    /// drops (all `false` without the check).
+    fn free_space_drops(&self, used: &[(&rdh_core::StampedPose, &Captured)]) -> Vec<Vec<bool>> {
+        if !self.settings.free_space_check {
+            return used
+                .iter()
+                .map(|(_, c)| vec![false; c.cloud.len()])
+                .collect();
+        }
+        let views: Vec<View<'_>> = used
+            .iter()
+            .map(|(k, c)| View {
+                world_from_cam: &k.world_from_cam,
+                depth: &c.depth,
+            })
+            .collect();
+        used.iter()
+            .enumerate()
+            .map(|(j, (_, c))| {
+                let mut drop = dynamic_points(&views, j, &self.camera, &c.cloud.xyz, &c.unknown);
+                let grid = (c.depth.width, c.depth.height);
+                grow_drops(
+                    &mut drop,
+                    &c.samples,
+                    &c.unknown,
+                    &c.cloud.xyz,
+                    grid,
+                    GROW_RINGS,
+                );
+                drop
+            })
+            .collect()
+    }
+
     /// Build the map from the final keyframe poses (see the module doc).
     pub fn build(&self, keyframes: &Trajectory) -> Result<DenseMap> {
         let set = &self.settings;
@@ -351,15 +385,10 @@ impl DenseMapper {
                 .iter()
                 .zip(&cloud.rgb)
                 .enumerate()
-                .filter(|(i, _)| !dropped[j].get(*i).copied().unwrap_or(false))
+                .filter(|(i, _)| !dropped[j][*i])
                 .map(|(_, pc)| pc);
             for (p, c) in keep {
-                let q = [
-                    m[(0, 0)] * p[0] + m[(0, 1)] * p[1] + m[(0, 2)] * p[2] + m[(0, 3)],
-                    m[(1, 0)] * p[0] + m[(1, 1)] * p[1] + m[(1, 2)] * p[2] + m[(1, 3)],
-                    m[(2, 0)] * p[0] + m[(2, 1)] * p[1] + m[(2, 2)] * p[2] + m[(2, 3)],
-                ];
-                stitched.push(q, *c);
+                stitched.push(transform(&m, p), *c);
             }
             let o = kf.world_from_cam.translation.vector;
             spans.push((start, stitched.len(), [o.x, o.y, o.z]));
@@ -416,36 +445,6 @@ impl DenseMapper {
             stats,
             settings: set.clone(),
         })
-    }
-}
-
-impl DenseMapper {
-    /// Per keyframe of `used` (in keyframe order), which of its points the free-space check
-    /// drops (all `false` without the check).
-    fn free_space_drops(&self, used: &[(&rdh_core::StampedPose, &Captured)]) -> Vec<Vec<bool>> {
-        if !self.settings.free_space_check {
-            return used
-                .iter()
-                .map(|(_, c)| vec![false; c.cloud.len()])
-                .collect();
-        }
-        let views: Vec<View<'_>> = used
-            .iter()
-            .map(|(k, c)| View {
-                world_from_cam: &k.world_from_cam,
-                depth: &c.depth,
-            })
-            .collect();
-        used.iter()
-            .enumerate()
-            .map(|(j, (_, c))| {
-                let mut drop = dynamic_points(&views, j, &self.camera, &c.cloud.xyz, &c.unknown);
-                let z: Vec<f32> = c.cloud.xyz.iter().map(|p| p[2]).collect();
-                let grid = (c.depth.width, c.depth.height);
-                grow_drops(&mut drop, &c.samples, &c.unknown, &z, grid, GROW_RINGS);
-                drop
-            })
-            .collect()
     }
 }
 

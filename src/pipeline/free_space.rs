@@ -20,7 +20,7 @@
 //! voting against static points when the poses or the depth are a little off.
 
 use crate::slam::Pinhole;
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Matrix4};
 
 /// Keyframe offsets (before and after) of the views that vote on a keyframe's unknown points.
 pub const VIEW_OFFSETS: [usize; 6] = [1, 2, 4, 8, 16, 32];
@@ -33,6 +33,12 @@ pub const TOL_ABS: f32 = 0.04;
 
 /// Depth-proportional tolerance of a vote, metres per metre.
 pub const TOL_REL: f32 = 0.02;
+
+/// `p` moved by the homogeneous transform `m` (f32: clouds are f32).
+pub fn transform(m: &Matrix4<f32>, p: &[f32; 3]) -> [f32; 3] {
+    let row = |r: usize| m[(r, 0)] * p[0] + m[(r, 1)] * p[1] + m[(r, 2)] * p[2] + m[(r, 3)];
+    [row(0), row(1), row(2)]
+}
 
 /// One keyframe's depth on the capture's stride grid: pixel `(u, v)` of the full image is
 /// sample `(u / stride, v / stride)`; 0 = no depth.
@@ -151,7 +157,7 @@ pub fn dynamic_points(
         return drop;
     }
     // Keyframe k's camera to each voting view's camera.
-    let others: Vec<(nalgebra::Matrix4<f32>, &DepthView)> = VIEW_OFFSETS
+    let others: Vec<(Matrix4<f32>, &DepthView)> = VIEW_OFFSETS
         .iter()
         .flat_map(|&o| [k.checked_sub(o), Some(k + o)])
         .flatten()
@@ -169,12 +175,7 @@ pub fn dynamic_points(
     {
         let (mut supports, mut violations) = (0, 0);
         for (m, depth) in &others {
-            let q = [
-                m[(0, 0)] * p[0] + m[(0, 1)] * p[1] + m[(0, 2)] * p[2] + m[(0, 3)],
-                m[(1, 0)] * p[0] + m[(1, 1)] * p[1] + m[(1, 2)] * p[2] + m[(1, 3)],
-                m[(2, 0)] * p[0] + m[(2, 1)] * p[1] + m[(2, 2)] * p[2] + m[(2, 3)],
-            ];
-            match vote(depth, cam, q) {
+            match vote(depth, cam, transform(m, p)) {
                 Vote::Support => supports += 1,
                 Vote::Violation => violations += 1,
                 Vote::Abstain => {}
@@ -204,19 +205,20 @@ pub const GROW_DEPTH_BAND: f32 = 0.4;
 /// neighbours): an unknown point next to a dropped one, at a depth within [`GROW_TOL`] of it
 /// and within [`GROW_DEPTH_BAND`] of the seed, is dropped too. A walker's rims (mixed depths
 /// along the silhouette) and the parts no view happened to see through then go with the body,
-/// as the thermal mask grows a person along depth. `samples[i]` is point `i`'s sample index,
-/// `z` its depth.
+/// as the thermal mask grows a person along depth. `samples[i]` is point `i`'s sample index
+/// and `points[i]` the point in its camera frame (its depth is `z`).
 pub fn grow_drops(
     drop: &mut [bool],
     samples: &[u32],
     unknown: &[bool],
-    z: &[f32],
+    points: &[[f32; 3]],
     (width, height): (usize, usize),
     rings: usize,
 ) {
     if !drop.contains(&true) || width == 0 {
         return;
     }
+    let z = |i: usize| points[i][2];
     let mut at = vec![u32::MAX; width * height];
     for (i, &s) in samples.iter().enumerate() {
         if let Some(a) = at.get_mut(s as usize) {
@@ -238,15 +240,15 @@ pub fn grow_drops(
     // (point, rings from its seed, the seed's depth)
     let mut queue: std::collections::VecDeque<(usize, usize, f32)> = (0..drop.len())
         .filter(|&i| drop[i] && neighbours(i).filter(|&j| drop[j]).count() >= GROW_SEED_NEIGHBOURS)
-        .map(|i| (i, 0, z[i]))
+        .map(|i| (i, 0, z(i)))
         .collect();
     while let Some((i, ring, seed_z)) = queue.pop_front() {
         if ring >= rings {
             continue;
         }
         for j in neighbours(i) {
-            let connected = (z[j] - z[i]).abs() < GROW_TOL;
-            if !drop[j] && unknown[j] && connected && (z[j] - seed_z).abs() < GROW_DEPTH_BAND {
+            let connected = (z(j) - z(i)).abs() < GROW_TOL;
+            if !drop[j] && unknown[j] && connected && (z(j) - seed_z).abs() < GROW_DEPTH_BAND {
                 drop[j] = true;
                 queue.push_back((j, ring + 1, seed_z));
             }
@@ -301,6 +303,22 @@ mod tests {
         assert_eq!(vote(&empty, &CAM, [0.0, 0.0, 1.5]), Vote::Abstain);
     }
 
+    /// Views of `depths`, all from the camera at `pose`.
+    fn views_at<'a>(pose: &'a Isometry3<f64>, depths: &'a [DepthView]) -> Vec<View<'a>> {
+        depths
+            .iter()
+            .map(|d| View {
+                world_from_cam: pose,
+                depth: d,
+            })
+            .collect()
+    }
+
+    /// Points on the optical axis at depths `z` (all `grow_drops` reads of them).
+    fn at_depths(z: &[f32]) -> Vec<[f32; 3]> {
+        z.iter().map(|&z| [0.0, 0.0, z]).collect()
+    }
+
     #[test]
     fn a_walker_is_dropped_and_the_wall_behind_kept() {
         // Seven keyframes of a still camera looking at a wall at 3 m; a person at 1.5 m stands
@@ -309,13 +327,7 @@ mod tests {
         let depths: Vec<DepthView> = (0..7)
             .map(|k| wall_view(3.0, (k == 3).then_some((1.5, 40..60))))
             .collect();
-        let views: Vec<View<'_>> = depths
-            .iter()
-            .map(|d| View {
-                world_from_cam: &pose,
-                depth: d,
-            })
-            .collect();
+        let views = views_at(&pose, &depths);
         // Keyframe 3's points: one on the person, one on the wall beside it, one on the person
         // that the mask already knew (not unknown, so not judged).
         let points = [[0.0, 0.0, 1.5], [-0.6, 0.0, 3.0], [0.01, 0.0, 1.5]];
@@ -326,13 +338,7 @@ mod tests {
         let still: Vec<DepthView> = (0..7)
             .map(|_| wall_view(3.0, Some((1.5, 40..60))))
             .collect();
-        let views: Vec<View<'_>> = still
-            .iter()
-            .map(|d| View {
-                world_from_cam: &pose,
-                depth: d,
-            })
-            .collect();
+        let views = views_at(&pose, &still);
         assert_eq!(
             dynamic_points(&views, 3, &CAM, &points, &unknown),
             vec![false; 3]
@@ -381,6 +387,7 @@ mod tests {
                 _ => 3.0,
             })
             .collect();
+        let z = at_depths(&z);
         let unknown = vec![true; w * h];
         let seeded = |cells: &[(usize, usize)]| {
             let mut d = vec![false; w * h];
