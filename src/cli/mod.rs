@@ -5,6 +5,7 @@ pub mod calibrate;
 pub mod eval;
 pub mod map;
 pub mod mask;
+pub mod mask_thermal;
 pub mod register;
 pub mod run;
 pub mod synth;

@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use rdh_core::ThermalPolarity;
-use rdh_synth::world::{Preset, RigChoice, SequenceConfig, Timing};
+use rdh_synth::world::{Preset, RigChoice, SequenceConfig, ThermalOutput, Timing};
 use rdh_synth::CalibrationConfig;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -66,6 +66,27 @@ pub enum PolarityArg {
     WhiteHot,
 }
 
+/// What a thermal pixel is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum ThermalArg {
+    /// 8-bit grey video (see --thermal-agc).
+    Agc8,
+    /// 16-bit PNG counts of 0.01 K (FLIR TemperatureLinear): exact temperatures.
+    Radiometric16,
+}
+
+/// How 8-bit thermal video maps temperature to grey.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[value(rename_all = "snake_case")]
+pub enum AgcArg {
+    /// The fixed --thermal-range.
+    Fixed,
+    /// Automatic gain: each frame stretched over its own minimum to maximum, smoothed over
+    /// frames.
+    Auto,
+}
+
 /// Arguments of `rdhslam synth`.
 #[derive(Debug, Args)]
 #[command(after_help = "\
@@ -113,9 +134,19 @@ pub struct SynthArgs {
     /// measuring range.
     #[arg(long, value_name = "MIN,MAX", default_value = "20,36")]
     pub thermal_range: String,
-    /// Thermal polarity.
+    /// Thermal polarity (8-bit output).
     #[arg(long, value_enum, default_value_t = PolarityArg::BlackHot)]
     pub thermal_polarity: PolarityArg,
+    /// What the thermal camera writes: 8-bit video or 16-bit radiometric counts.
+    #[arg(long, value_enum, default_value_t = ThermalArg::Agc8)]
+    pub thermal: ThermalArg,
+    /// Gain of 8-bit thermal video: the fixed --thermal-range or automatic per frame.
+    #[arg(long, value_enum, default_value_t = AgcArg::Fixed)]
+    pub thermal_agc: AgcArg,
+    /// Room temperature in °C: walls, floor, furniture and people's surfaces move with it
+    /// (default: the room as built, about 22 °C).
+    #[arg(long, value_name = "C")]
+    pub room_temperature: Option<f64>,
     /// Render a calibration set of the heated hollow chessboard (7x4 squares of 30 mm) instead
     /// of a sequence.
     #[arg(long)]
@@ -165,8 +196,22 @@ pub fn run(args: &SynthArgs, quiet: bool) -> Result<()> {
         RigArg::Paper => RigChoice::Paper,
         RigArg::WideThermal => RigChoice::WideThermal,
     };
+    let thermal_output = match (args.thermal, args.thermal_agc) {
+        (ThermalArg::Radiometric16, AgcArg::Auto) => {
+            bail!("--thermal-agc auto applies to 8-bit video, not to --thermal radiometric16")
+        }
+        (ThermalArg::Radiometric16, AgcArg::Fixed) => ThermalOutput::Radiometric16,
+        (ThermalArg::Agc8, AgcArg::Fixed) => ThermalOutput::Fixed8,
+        (ThermalArg::Agc8, AgcArg::Auto) => ThermalOutput::Auto8,
+    };
     let start = Instant::now();
     if args.calibration {
+        if thermal_output != ThermalOutput::Fixed8 || args.room_temperature.is_some() {
+            bail!(
+                "--thermal, --thermal-agc and --room-temperature apply to sequences, not to \
+                 --calibration"
+            );
+        }
         let config = CalibrationConfig {
             views: args.views,
             seed: args.seed,
@@ -209,6 +254,8 @@ pub fn run(args: &SynthArgs, quiet: bool) -> Result<()> {
         timing,
         thermal_range,
         polarity,
+        thermal_output,
+        room_temperature: args.room_temperature,
         ..SequenceConfig::default()
     };
     let bar = progress_bar(args.frames, quiet, config.preset.name());
@@ -272,6 +319,49 @@ mod tests {
             let name = p.to_possible_value().unwrap().get_name().to_string();
             assert_eq!(Preset::parse(&name), Some(p.preset()), "{name}");
         }
+    }
+
+    #[test]
+    fn radiometric_and_agc_sequences_are_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("seq");
+        let o = out.to_str().unwrap();
+        let tiny = ["--frames", "1", "--scale", "0.1", "--preset", "static"];
+        let w = Wrapper::try_parse_from(
+            [&["synth", o, "--thermal", "radiometric16", "--room-temperature", "28"][..], &tiny]
+                .concat(),
+        )
+        .unwrap();
+        run(&w.args, true).unwrap();
+        let seq = rdh_core::Sequence::open(&out, &rdh_core::SequenceOptions::default()).unwrap();
+        let t = seq.rig.unwrap().thermal.unwrap();
+        assert!(t.encoding.is_radiometric());
+        let Some(rdh_core::ThermalImage::Counts16(img)) = seq.load(0).unwrap().thermal else {
+            panic!("a radiometric sequence has 16-bit thermal images");
+        };
+        // A static room at 28 °C: the walls' counts are 0.01 K, about 301 K.
+        let mut v: Vec<u16> = img.data.iter().copied().filter(|c| *c > 0).collect();
+        v.sort_unstable();
+        let median = t.encoding.celsius_of_count(v[v.len() / 2]).unwrap();
+        assert!((median - 28.0).abs() < 1.5, "median {median} °C");
+        let w = Wrapper::try_parse_from(
+            [&["synth", o, "--thermal", "radiometric16", "--thermal-agc", "auto"][..], &tiny]
+                .concat(),
+        )
+        .unwrap();
+        assert!(run(&w.args, true).is_err());
+        let w = Wrapper::try_parse_from(
+            [&["synth", o, "--thermal-agc", "auto", "--force"][..], &tiny].concat(),
+        )
+        .unwrap();
+        run(&w.args, true).unwrap();
+        let seq = rdh_core::Sequence::open(&out, &rdh_core::SequenceOptions::default()).unwrap();
+        let Some(rdh_core::ThermalImage::Grey8(img)) = seq.load(0).unwrap().thermal else {
+            panic!("AGC video is 8-bit");
+        };
+        // Stretched over its own range: both grey ends are used.
+        let (lo, hi) = (img.data.iter().min().unwrap(), img.data.iter().max().unwrap());
+        assert!(*lo <= 3 && *hi >= 252, "{lo}..{hi}");
     }
 
     #[test]

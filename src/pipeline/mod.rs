@@ -345,6 +345,8 @@ struct Preparer<'a> {
     sequence: &'a Sequence,
     registrar: Registrar,
     masker: Option<Masker>,
+    /// Registered radiometric counts, for rigs whose thermal images are 16-bit.
+    counts: Option<rdh_core::image::Image<u16>>,
     undistorter: Undistorter,
 }
 
@@ -373,6 +375,10 @@ impl<'a> Preparer<'a> {
             sequence,
             registrar,
             masker,
+            counts: rig
+                .thermal
+                .filter(|t| t.encoding.is_radiometric())
+                .map(|_| rdh_core::image::Image::new(0, 0, 1)),
             undistorter: Undistorter::new(&rig.depth)?,
         })
     }
@@ -383,13 +389,15 @@ impl<'a> Preparer<'a> {
         let raw = self.sequence.load(index)?;
         times.ms_load = ms(t);
         let t = std::time::Instant::now();
-        let rdh = self
-            .registrar
-            .register(&raw)
-            .with_context(|| format!("registering frame {index}"))?;
+        let rdh = match self.counts.as_mut() {
+            Some(counts) => self.registrar.register_radiometric(&raw, counts),
+            None => self.registrar.register(&raw),
+        }
+        .with_context(|| format!("registering frame {index}"))?;
         times.ms_register = ms(t);
         let t = std::time::Instant::now();
-        let person = person_mask(self.config, self.sequence, index, &rdh, &mut self.masker)?;
+        let frame = (&rdh, self.counts.as_ref());
+        let person = person_mask(self.config, self.sequence, index, frame, &mut self.masker)?;
         times.ms_mask = ms(t);
         let t = std::time::Instant::now();
         let input = slam_input(
@@ -418,7 +426,7 @@ fn person_mask(
     config: &RunConfig,
     sequence: &Sequence,
     index: usize,
-    rdh: &rdh_core::RdhFrame,
+    (rdh, counts): (&rdh_core::RdhFrame, Option<&rdh_core::image::Image<u16>>),
     masker: &mut Option<Masker>,
 ) -> Result<Option<Vec<u8>>> {
     match &config.mask {
@@ -447,9 +455,11 @@ fn person_mask(
             let masker = masker
                 .as_mut()
                 .context("internal: thermal mask requested without a masker")?;
-            let m = masker
-                .compute(rdh)
-                .with_context(|| format!("thermal mask of frame {index}"))?;
+            let m = match counts {
+                Some(counts) => masker.compute_radiometric(rdh, counts),
+                None => masker.compute(rdh),
+            }
+            .with_context(|| format!("thermal mask of frame {index}"))?;
             Ok(Some(m.mask.data))
         }
     }

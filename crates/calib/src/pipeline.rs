@@ -608,6 +608,7 @@ impl Calibration {
                     polarity: settings.polarity,
                     temp_min: settings.temp_min,
                     temp_max: settings.temp_max,
+                    encoding: rdh_core::ThermalEncoding::Agc8,
                 })
             }
         };

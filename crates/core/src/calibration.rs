@@ -13,8 +13,14 @@
 //! | `R_d_rgb`, `t_d_rgb` | 3x3, 3x1 double | depth→RGB: `p_in_rgb = R p_in_depth + t`, metres |
 //! | `thermal_width`, `thermal_height`, `thermal_K`, `thermal_distortion` | | optional thermal camera, as above |
 //! | `R_d_t`, `t_d_t` | 3x3, 3x1 double | depth→thermal, metres (required with a thermal camera) |
+//! | `thermal_encoding` | string | optional: `agc8` (default: 8-bit grey video) or `radiometric16` (16-bit counts that are temperatures) |
+//! | `thermal_kelvin_per_count` | double | kelvin per count of a `radiometric16` image (FLIR TemperatureLinear: 0.01 or 0.1); required with `radiometric16` |
+//! | `thermal_kelvin_offset` | double | optional, kelvin of count 0 (default 0): `T [K] = offset + count · kelvin_per_count` |
 //! | `thermal_polarity` | string | `black_hot` (hot = dark, the FLIR T1040 default) or `white_hot` |
 //! | `thermal_temp_min`, `thermal_temp_max` | double | °C mapped to the grey ends of the 8-bit range |
+//!
+//! With `radiometric16`, `thermal_polarity` and `thermal_temp_min`/`max` are optional and only
+//! say how the images are shown in 8 bits (default black-hot over 15–40 °C).
 //!
 //! A rig without a thermal camera (an RGB-D set such as 7-Scenes) omits every `thermal_*`,
 //! `R_d_t` and `t_d_t` key; giving some of them but not all is an error. Rotations are projected
@@ -59,6 +65,64 @@ impl ThermalPolarity {
     }
 }
 
+/// What a pixel of the thermal camera's images is.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum ThermalEncoding {
+    /// 8-bit grey video: the camera's own mapping of temperature to grey (a fixed range, or
+    /// automatic gain control that re-stretches every frame).
+    #[default]
+    Agc8,
+    /// 16-bit counts proportional to temperature: `T [K] = kelvin_offset + count ·
+    /// kelvin_per_count` (FLIR TemperatureLinear: 0.01 K or 0.1 K per count, offset 0).
+    Radiometric16 {
+        /// Kelvin per count (positive).
+        kelvin_per_count: f64,
+        /// Kelvin of count 0.
+        kelvin_offset: f64,
+    },
+}
+
+/// 0 °C in kelvin.
+pub const ZERO_CELSIUS_IN_KELVIN: f64 = 273.15;
+
+impl ThermalEncoding {
+    /// The file's spelling.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ThermalEncoding::Agc8 => "agc8",
+            ThermalEncoding::Radiometric16 { .. } => "radiometric16",
+        }
+    }
+
+    /// True for 16-bit radiometric images.
+    pub fn is_radiometric(&self) -> bool {
+        matches!(self, ThermalEncoding::Radiometric16 { .. })
+    }
+
+    /// `(°C per count, °C of count 0)` of a radiometric encoding.
+    pub fn celsius_scale(&self) -> Option<(f64, f64)> {
+        match *self {
+            ThermalEncoding::Agc8 => None,
+            ThermalEncoding::Radiometric16 {
+                kelvin_per_count,
+                kelvin_offset,
+            } => Some((kelvin_per_count, kelvin_offset - ZERO_CELSIUS_IN_KELVIN)),
+        }
+    }
+
+    /// Temperature in °C of a radiometric count (`None` for 8-bit video).
+    pub fn celsius_of_count(&self, count: u16) -> Option<f64> {
+        self.celsius_scale().map(|(k, c0)| c0 + k * count as f64)
+    }
+
+    /// The count of a temperature in °C, rounded and clamped to 16 bits (`None` for 8-bit
+    /// video).
+    pub fn count_of_celsius(&self, celsius: f64) -> Option<u16> {
+        self.celsius_scale()
+            .map(|(k, c0)| ((celsius - c0) / k).round().clamp(0.0, 65535.0) as u16)
+    }
+}
+
 /// The thermal camera of a rig.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThermalCamera {
@@ -72,6 +136,8 @@ pub struct ThermalCamera {
     pub temp_min: f64,
     /// Temperature (°C) of the hottest grey end.
     pub temp_max: f64,
+    /// What a pixel of the camera's images is.
+    pub encoding: ThermalEncoding,
 }
 
 impl ThermalCamera {
@@ -84,7 +150,21 @@ impl ThermalCamera {
         };
         self.temp_min + hot_share * (self.temp_max - self.temp_min)
     }
+
+    /// The 8-bit grey value showing a temperature in °C (the inverse of
+    /// [`ThermalCamera::temperature_of`], rounded and clamped).
+    pub fn grey_of(&self, celsius: f64) -> u8 {
+        let s = (celsius - self.temp_min) / (self.temp_max - self.temp_min);
+        let s = match self.polarity {
+            ThermalPolarity::BlackHot => 1.0 - s,
+            ThermalPolarity::WhiteHot => s,
+        };
+        (255.0 * s).round().clamp(0.0, 255.0) as u8
+    }
 }
+
+/// Display window of radiometric images when the calibration gives none, °C.
+pub const RADIOMETRIC_DISPLAY_RANGE: [f64; 2] = [15.0, 40.0];
 
 /// A calibrated RGB-D(-thermal) rig. The reference frame is the depth camera's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -146,6 +226,7 @@ impl Reader<'_> {
     }
 }
 
+/// The keys of the thermal camera, all present or all absent (for 8-bit video).
 const THERMAL_KEYS: [&str; 9] = [
     "thermal_width",
     "thermal_height",
@@ -157,6 +238,70 @@ const THERMAL_KEYS: [&str; 9] = [
     "thermal_temp_min",
     "thermal_temp_max",
 ];
+
+/// Optional keys that alone make a thermal section (so a partial one is reported).
+const THERMAL_ENCODING_KEYS: [&str; 3] = [
+    "thermal_encoding",
+    "thermal_kelvin_per_count",
+    "thermal_kelvin_offset",
+];
+
+/// Of [`THERMAL_KEYS`], the ones a radiometric camera may omit (they only set the display).
+const DISPLAY_KEYS: [&str; 3] = ["thermal_polarity", "thermal_temp_min", "thermal_temp_max"];
+
+impl Reader<'_> {
+    fn encoding(&self) -> Result<ThermalEncoding> {
+        let text = if self.has("thermal_encoding")? {
+            self.text("thermal_encoding")?
+        } else {
+            "agc8".to_string()
+        };
+        match text.as_str() {
+            "agc8" => {
+                for key in ["thermal_kelvin_per_count", "thermal_kelvin_offset"] {
+                    if self.has(key)? {
+                        return Err(self.bad(
+                            key,
+                            "only applies to `thermal_encoding: radiometric16` (this file's \
+                             thermal images are 8-bit video)",
+                        ));
+                    }
+                }
+                Ok(ThermalEncoding::Agc8)
+            }
+            "radiometric16" => {
+                let key = "thermal_kelvin_per_count";
+                if !self.has(key)? {
+                    return Err(self.bad(
+                        key,
+                        "missing: `thermal_encoding: radiometric16` needs the kelvin per count \
+                         (FLIR TemperatureLinear: 0.01 or 0.1)",
+                    ));
+                }
+                let kelvin_per_count = self.real(key)?;
+                if !(kelvin_per_count.is_finite() && kelvin_per_count > 0.0) {
+                    return Err(self.bad(key, "must be a positive number of kelvin"));
+                }
+                let kelvin_offset = if self.has("thermal_kelvin_offset")? {
+                    self.real("thermal_kelvin_offset")?
+                } else {
+                    0.0
+                };
+                if !kelvin_offset.is_finite() {
+                    return Err(self.bad("thermal_kelvin_offset", "must be finite"));
+                }
+                Ok(ThermalEncoding::Radiometric16 {
+                    kelvin_per_count,
+                    kelvin_offset,
+                })
+            }
+            other => Err(self.bad(
+                "thermal_encoding",
+                format!("`{other}`: expected agc8 or radiometric16"),
+            )),
+        }
+    }
+}
 
 impl Rig {
     /// Read a calibration file.
@@ -179,21 +324,44 @@ impl Rig {
             .iter()
             .map(|k| r.has(k))
             .collect::<Result<_>>()?;
-        let thermal = if present.iter().any(|p| *p) {
-            if let Some(i) = present.iter().position(|p| !p) {
+        let any_encoding_key = THERMAL_ENCODING_KEYS
+            .iter()
+            .map(|k| r.has(k))
+            .collect::<Result<Vec<bool>>>()?
+            .contains(&true);
+        let thermal = if present.iter().any(|p| *p) || any_encoding_key {
+            let encoding = r.encoding()?;
+            let missing = present.iter().zip(THERMAL_KEYS).find(|(p, key)| {
+                !**p && !(encoding.is_radiometric() && DISPLAY_KEYS.contains(key))
+            });
+            if let Some((_, key)) = missing {
                 return Err(CoreError::MissingKey {
                     path: path.to_path_buf(),
-                    key: THERMAL_KEYS[i].to_string(),
+                    key: key.to_string(),
                 });
             }
-            let polarity_text = r.text("thermal_polarity")?;
-            let polarity = ThermalPolarity::parse(&polarity_text).ok_or_else(|| {
-                r.bad(
-                    "thermal_polarity",
-                    format!("`{polarity_text}`: expected black_hot or white_hot"),
-                )
-            })?;
-            let (temp_min, temp_max) = (r.real("thermal_temp_min")?, r.real("thermal_temp_max")?);
+            let polarity = if r.has("thermal_polarity")? {
+                let polarity_text = r.text("thermal_polarity")?;
+                ThermalPolarity::parse(&polarity_text).ok_or_else(|| {
+                    r.bad(
+                        "thermal_polarity",
+                        format!("`{polarity_text}`: expected black_hot or white_hot"),
+                    )
+                })?
+            } else {
+                ThermalPolarity::BlackHot
+            };
+            let [default_min, default_max] = RADIOMETRIC_DISPLAY_RANGE;
+            let temp_min = if r.has("thermal_temp_min")? {
+                r.real("thermal_temp_min")?
+            } else {
+                default_min
+            };
+            let temp_max = if r.has("thermal_temp_max")? {
+                r.real("thermal_temp_max")?
+            } else {
+                default_max
+            };
             if temp_max <= temp_min {
                 return Err(r.bad("thermal_temp_max", "must be above thermal_temp_min"));
             }
@@ -203,6 +371,7 @@ impl Rig {
                 polarity,
                 temp_min,
                 temp_max,
+                encoding,
             })
         } else {
             None
@@ -249,6 +418,21 @@ impl Rig {
             fs.write_str("thermal_polarity", t.polarity.as_str())?;
             fs.write_f64("thermal_temp_min", t.temp_min)?;
             fs.write_f64("thermal_temp_max", t.temp_max)?;
+            // 8-bit video is the default: its files keep the keys they always had.
+            if let ThermalEncoding::Radiometric16 {
+                kelvin_per_count,
+                kelvin_offset,
+            } = t.encoding
+            {
+                fs.write_comment(
+                    "thermal pixels are temperatures: T [K] = thermal_kelvin_offset + count * \
+                     thermal_kelvin_per_count; polarity and range above only set the display",
+                    false,
+                )?;
+                fs.write_str("thermal_encoding", t.encoding.as_str())?;
+                fs.write_f64("thermal_kelvin_per_count", kelvin_per_count)?;
+                fs.write_f64("thermal_kelvin_offset", kelvin_offset)?;
+            }
         }
         Ok(fs.release_and_get_string()?)
     }
@@ -308,6 +492,7 @@ impl Rig {
                 polarity: ThermalPolarity::BlackHot,
                 temp_min: 20.0,
                 temp_max: 45.0,
+                encoding: ThermalEncoding::Agc8,
             }),
         }
     }
@@ -417,6 +602,89 @@ mod tests {
         assert_eq!(e.to_string(), "c.yaml: missing key `R_d_rgb`");
         assert!(nearest_rotation(&(Matrix3::identity() * 2.0)).is_none());
         assert!(nearest_rotation(&Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0))).is_none());
+    }
+
+    fn radiometric_yaml() -> String {
+        let mut rig = Rig::paper();
+        if let Some(t) = rig.thermal.as_mut() {
+            t.encoding = ThermalEncoding::Radiometric16 {
+                kelvin_per_count: 0.01,
+                kelvin_offset: 0.0,
+            };
+        }
+        rig.to_yaml().unwrap()
+    }
+
+    fn without(yaml: &str, key: &str) -> String {
+        yaml.lines()
+            .filter(|l| !l.starts_with(key))
+            .map(|l| format!("{l}\n"))
+            .collect()
+    }
+
+    #[test]
+    fn radiometric_encoding_round_trips_and_converts() {
+        let yaml = radiometric_yaml();
+        assert!(yaml.contains("thermal_encoding: radiometric16"), "{yaml}");
+        let t = Rig::parse(&yaml, Path::new("c.yaml"))
+            .unwrap()
+            .thermal
+            .unwrap();
+        let e = t.encoding;
+        assert!(e.is_radiometric());
+        // FLIR TemperatureLinear 0.01 K: 30815 counts = 308.15 K = 35 °C.
+        assert!((e.celsius_of_count(30815).unwrap() - 35.0).abs() < 1e-9);
+        assert_eq!(e.count_of_celsius(35.0), Some(30815));
+        assert_eq!(e.count_of_celsius(-300.0), Some(0));
+        assert_eq!(ThermalEncoding::Agc8.celsius_of_count(1), None);
+        // 8-bit files do not mention an encoding: their text is what it always was.
+        assert!(!Rig::paper().to_yaml().unwrap().contains("thermal_encoding"));
+        // The display keys are optional for radiometric cameras.
+        let bare = without(
+            &without(&without(&yaml, "thermal_polarity"), "thermal_temp_min"),
+            "thermal_temp_max",
+        );
+        let t = Rig::parse(&bare, Path::new("c.yaml"))
+            .unwrap()
+            .thermal
+            .unwrap();
+        assert_eq!([t.temp_min, t.temp_max], RADIOMETRIC_DISPLAY_RANGE);
+        assert_eq!(t.grey_of(15.0), 255);
+        assert_eq!(t.grey_of(40.0), 0);
+        // ... but not for 8-bit ones.
+        let e = Rig::parse(&without(&Rig::paper().to_yaml().unwrap(), "thermal_temp_min"), Path::new("c.yaml")).unwrap_err();
+        assert_eq!(e.to_string(), "c.yaml: missing key `thermal_temp_min`");
+    }
+
+    #[test]
+    fn radiometric_without_a_unit_or_with_a_bad_one_is_an_error_naming_the_key() {
+        let yaml = radiometric_yaml();
+        let e = Rig::parse(&without(&yaml, "thermal_kelvin_per_count"), Path::new("c.yaml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("c.yaml: key `thermal_kelvin_per_count`: missing"),
+            "{e}"
+        );
+        let negative = without(&yaml, "thermal_kelvin_per_count") + "thermal_kelvin_per_count: -1.\n";
+        let e = Rig::parse(&negative, Path::new("c.yaml"))
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`thermal_kelvin_per_count`: must be a positive"), "{e}");
+        let e = Rig::parse(
+            &yaml.replace("radiometric16", "radiometric14"),
+            Path::new("c.yaml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`thermal_encoding`: `radiometric14`"), "{e}");
+        let e = Rig::parse(
+            &without(&yaml, "thermal_encoding"),
+            Path::new("c.yaml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`thermal_kelvin_per_count`: only applies"), "{e}");
     }
 
     #[test]

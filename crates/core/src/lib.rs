@@ -22,10 +22,10 @@ pub mod real_data;
 pub mod sequence;
 pub mod tum;
 
-pub use calibration::{Rig, ThermalCamera, ThermalPolarity};
+pub use calibration::{Rig, ThermalCamera, ThermalEncoding, ThermalPolarity};
 pub use camera::{Distortion, PinholeCamera};
 pub use error::{CoreError, Result};
-pub use frame::{RawFrame, RdhFrame};
+pub use frame::{RawFrame, RdhFrame, ThermalImage};
 pub use image::Image;
 pub use pose::{Pose, StampedPose, Trajectory};
 pub use sequence::{Sequence, SequenceOptions};

@@ -10,11 +10,13 @@
 //!
 //! Images: depth is a 16-bit grey PNG in `depth_factor` units (0 = no measurement; 65535, which
 //! 7-Scenes uses for "no measurement", is read as 0); colour any 8-bit PNG/JPEG (converted to RGB);
-//! thermal an 8-bit grey PNG.
+//! thermal an 8-bit grey PNG, or a 16-bit grey PNG or TIFF of radiometric counts when the
+//! calibration says `thermal_encoding: radiometric16` (a 16-bit image under an 8-bit
+//! calibration, or the other way round, is an error naming the image).
 
-use crate::calibration::Rig;
+use crate::calibration::{Rig, ThermalEncoding};
 use crate::error::{CoreError, Result};
-use crate::frame::RawFrame;
+use crate::frame::{RawFrame, ThermalImage};
 use crate::image::{DepthMmImage, GrayImage, Image, RgbImage};
 use std::path::{Path, PathBuf};
 
@@ -231,7 +233,12 @@ impl Sequence {
         })?;
         let depth = read_depth_png(&files.depth)?;
         let rgb = read_rgb(&files.rgb)?;
-        let thermal = files.thermal.as_deref().map(read_gray_png).transpose()?;
+        let encoding = self.rig.as_ref().and_then(|r| r.thermal).map(|t| t.encoding);
+        let thermal = files
+            .thermal
+            .as_deref()
+            .map(|p| read_thermal(p, encoding))
+            .transpose()?;
         if let Some(rig) = &self.rig {
             check_size(
                 &files.depth,
@@ -305,6 +312,56 @@ pub fn read_rgb(path: &Path) -> Result<RgbImage> {
     let rgb = img.into_rgb8();
     let (w, h) = rgb.dimensions();
     Image::from_vec(w as usize, h as usize, 3, rgb.into_raw())
+}
+
+/// Read a thermal image: 8-bit grey, or 16-bit grey (PNG or TIFF) of radiometric counts.
+/// With `encoding` (the calibration's), the image's bit depth must be the declared one.
+pub fn read_thermal(path: &Path, encoding: Option<ThermalEncoding>) -> Result<ThermalImage> {
+    let image = match decode(path)? {
+        image::DynamicImage::ImageLuma8(img) => {
+            let (w, h) = img.dimensions();
+            ThermalImage::Grey8(Image::from_vec(w as usize, h as usize, 1, img.into_raw())?)
+        }
+        image::DynamicImage::ImageLuma16(img) => {
+            let (w, h) = img.dimensions();
+            ThermalImage::Counts16(Image::from_vec(w as usize, h as usize, 1, img.into_raw())?)
+        }
+        other => {
+            return Err(CoreError::Image {
+                path: path.to_path_buf(),
+                message: format!(
+                    "a thermal image must be 8-bit grey (video) or 16-bit grey (radiometric), \
+                     found {:?}",
+                    other.color()
+                ),
+            })
+        }
+    };
+    match (encoding, &image) {
+        (Some(ThermalEncoding::Agc8), ThermalImage::Counts16(_)) => Err(CoreError::Image {
+            path: path.to_path_buf(),
+            message: "is a 16-bit (radiometric) thermal image, but the calibration gives no unit \
+                      for its counts: set `thermal_encoding: radiometric16` and \
+                      `thermal_kelvin_per_count` (FLIR TemperatureLinear: 0.01 or 0.1)"
+                .into(),
+        }),
+        (Some(ThermalEncoding::Radiometric16 { .. }), ThermalImage::Grey8(_)) => {
+            Err(CoreError::Image {
+                path: path.to_path_buf(),
+                message: "is an 8-bit thermal image, but the calibration declares \
+                          `thermal_encoding: radiometric16` (16-bit counts): set the camera to \
+                          radiometric output or the calibration to `agc8`"
+                    .into(),
+            })
+        }
+        _ => Ok(image),
+    }
+}
+
+/// Write a 16-bit grey PNG atomically (radiometric thermal counts).
+pub fn write_gray16_png(path: &Path, image: &Image<u16>) -> Result<()> {
+    let bytes: Vec<u8> = image.data.iter().flat_map(|d| d.to_ne_bytes()).collect();
+    write_png(path, image, image::ExtendedColorType::L16, &bytes)
 }
 
 /// Read an 8-bit grey PNG (thermal images, masks).
@@ -436,6 +493,45 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("16-bit"), "{e}");
+    }
+
+    #[test]
+    fn thermal_bit_depth_must_match_the_calibration() {
+        let dir = tempfile::tempdir().unwrap();
+        let counts = Image::from_vec(3, 2, 1, vec![29315u16, 30815, 0, 1, 65535, 31000]).unwrap();
+        let png = dir.path().join("t16.png");
+        write_gray16_png(&png, &counts).unwrap();
+        let radiometric = ThermalEncoding::Radiometric16 {
+            kelvin_per_count: 0.01,
+            kelvin_offset: 0.0,
+        };
+        assert_eq!(
+            read_thermal(&png, Some(radiometric)).unwrap(),
+            ThermalImage::Counts16(counts.clone())
+        );
+        let e = read_thermal(&png, Some(ThermalEncoding::Agc8))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(&png.display().to_string()), "{e}");
+        assert!(e.contains("gives no unit") && e.contains("thermal_kelvin_per_count"), "{e}");
+        let grey = dir.path().join("t8.png");
+        write_gray_png(&grey, &GrayImage::new(3, 2, 1)).unwrap();
+        let e = read_thermal(&grey, Some(radiometric)).unwrap_err().to_string();
+        assert!(e.starts_with(&grey.display().to_string()), "{e}");
+        assert!(e.contains("8-bit") && e.contains("radiometric16"), "{e}");
+        assert!(matches!(
+            read_thermal(&grey, None).unwrap(),
+            ThermalImage::Grey8(_)
+        ));
+        // 16-bit TIFF, as FLIR's tools export radiometric frames.
+        let tiff = dir.path().join("t16.tiff");
+        let buffer = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(3, 2, counts.data.clone())
+            .unwrap();
+        buffer.save(&tiff).unwrap();
+        assert_eq!(
+            read_thermal(&tiff, Some(radiometric)).unwrap(),
+            ThermalImage::Counts16(counts)
+        );
     }
 
     #[test]

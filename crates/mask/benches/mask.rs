@@ -7,9 +7,9 @@ mod thread_cpu;
 
 use criterion::measurement::Measurement;
 use criterion::{criterion_group, criterion_main, Criterion};
-use rdh_core::image::{DepthImage, GrayImage, RgbImage};
-use rdh_core::{RdhFrame, Rig};
-use rdh_mask::{MaskSettings, Masker, ShapeCheck};
+use rdh_core::image::{DepthImage, GrayImage, Image, RgbImage};
+use rdh_core::{RdhFrame, Rig, ThermalEncoding};
+use rdh_mask::{AutoBand, MaskSettings, Masker, ShapeCheck};
 use thread_cpu::ThreadCpu;
 
 /// A wall at 3 m, two people at 2 m (grey 60, black-hot), thermal coverage `cover` of the
@@ -78,6 +78,44 @@ fn run<M: Measurement>(c: &mut Criterion<M>, group: &str) {
         assert!(masker.compute(&f).unwrap().person_pixels > 0);
         g.bench_function(name, |b| b.iter(|| masker.compute(&f).unwrap()));
     }
+    // The same scene from a radiometric camera: 0.01 K counts, people 33 °C, wall 22 °C,
+    // 0.05 K of noise-like texture.
+    let mut radiometric = rig;
+    if let Some(t) = radiometric.thermal.as_mut() {
+        t.encoding = ThermalEncoding::Radiometric16 {
+            kelvin_per_count: 0.01,
+            kelvin_offset: 0.0,
+        };
+    }
+    for (name, cover) in [
+        ("mask_512x424_radiometric16_wide_coverage", 0.95),
+        ("mask_512x424_radiometric16_paper_coverage", 0.35),
+    ] {
+        let f = frame(512, 424, cover);
+        let counts: Vec<u16> = f
+            .thermal
+            .data
+            .iter()
+            .enumerate()
+            .map(|(i, &g)| if g < 128 { 30615 } else { 29515 } + (i % 5) as u16)
+            .collect();
+        let counts = Image::from_vec(512, 424, 1, counts).unwrap();
+        let mut masker = Masker::new(&radiometric, &MaskSettings::default()).unwrap();
+        assert!(masker.compute_radiometric(&f, &counts).unwrap().person_pixels > 0);
+        g.bench_function(name, |b| {
+            b.iter(|| masker.compute_radiometric(&f, &counts).unwrap())
+        });
+    }
+    let f = frame(512, 424, 0.95);
+    let auto = MaskSettings {
+        auto_band: Some(AutoBand::default()),
+        ..MaskSettings::default()
+    };
+    let mut masker = Masker::new(&rig, &auto).unwrap();
+    assert!(masker.compute(&f).unwrap().person_pixels > 0);
+    g.bench_function("mask_512x424_wide_coverage_auto_band", |b| {
+        b.iter(|| masker.compute(&f).unwrap())
+    });
     g.finish();
 }
 

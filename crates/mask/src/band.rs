@@ -100,6 +100,8 @@ fn first_last_nonzero(row: &[u8]) -> (usize, usize) {
 #[derive(Debug, Clone, Default)]
 pub(crate) struct BandScratch {
     grey: Vec<u8>,
+    /// Temperatures over the ROI (°C), uncovered pixels far below the band.
+    temps: Vec<f32>,
     band: Vec<u8>,
     /// Pixels whose band test depends on the filtered value.
     undecided: Vec<u8>,
@@ -160,7 +162,19 @@ pub(crate) fn opened_band(
             };
         }
     }
-    // 4. Opening, restricted to covered pixels.
+    open_band(valid, w, roi, s, sc, out)
+}
+
+/// Step 4: the opening of `sc.band` (over `roi`), restricted to covered pixels, into `out`.
+fn open_band(
+    valid: &[u8],
+    w: usize,
+    roi: Rect,
+    s: &MaskSettings,
+    sc: &mut BandScratch,
+    out: &mut Vec<u8>,
+) -> Result<(), MaskError> {
+    let (rw, rh) = (roi.w, roi.h);
     morph(&mat_ref(&sc.band, rw, rh)?, &mut sc.eroded, s.erode, true)?;
     morph(&sc.eroded, &mut sc.opened, s.dilate, false)?;
     let opened = bytes(&sc.opened)?;
@@ -169,6 +183,145 @@ pub(crate) fn opened_band(
         let i = (roi.y + y) * w + roi.x;
         let (o, c) = (&opened[y * rw..(y + 1) * rw], &valid[i..i + rw]);
         out.extend(o.iter().zip(c).map(|(o, c)| if *c > 0 { *o } else { 0 }));
+    }
+    Ok(())
+}
+
+/// Steps 2–4 for temperatures: the opened band (255 / 0) of `celsius` (°C per pixel of a
+/// `w`-wide frame, read where `valid`) inside `roi`, for the band `[lo, hi]` °C. As for grey
+/// values, the bilateral filter (range sigma `s.bilateral_sigma_kelvin`) runs only where the
+/// window's extremes leave the band test open.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn opened_band_celsius(
+    celsius: &[f32],
+    valid: &[u8],
+    w: usize,
+    roi: Rect,
+    s: &MaskSettings,
+    [lo, hi]: [f32; 2],
+    sc: &mut BandScratch,
+    out: &mut Vec<u8>,
+) -> Result<(), MaskError> {
+    let (rw, rh) = (roi.w, roi.h);
+    let n = rw * rh;
+    // Uncovered pixels far below the band, so they do not bleed into it.
+    let cold = lo - 100.0;
+    sc.temps.clear();
+    sc.temps.resize(n, cold);
+    for (y, dst) in (roi.y..).zip(sc.temps.chunks_exact_mut(rw)) {
+        let i = y * w + roi.x;
+        for ((d, &t), &c) in dst.iter_mut().zip(&celsius[i..i + rw]).zip(&valid[i..i + rw]) {
+            *d = if c > 0 { t } else { cold };
+        }
+    }
+    sc.band.clear();
+    sc.band.resize(n, 0);
+    sc.undecided.clear();
+    sc.undecided.resize(n, 0);
+    let inside = |t: f32| (t >= lo) & (t <= hi);
+    let temps = Mat::new_rows_cols_with_data(rh as i32, rw as i32, &sc.temps[..])?;
+    if s.bilateral_diameter > 0 {
+        let size = 2 * (s.bilateral_diameter / 2) + 1;
+        morph(&temps, &mut sc.low, size, true)?;
+        morph(&temps, &mut sc.high, size, false)?;
+        let (low, high) = (sc.low.data_typed::<f32>()?, sc.high.data_typed::<f32>()?);
+        let mut any = 0u8;
+        for y in 0..rh {
+            let i = (roi.y + y) * w + roi.x;
+            let row = y * rw..(y + 1) * rw;
+            let cells = sc.band[row.clone()]
+                .iter_mut()
+                .zip(&mut sc.undecided[row.clone()])
+                .zip(low[row.clone()].iter().zip(&high[row]))
+                .zip(&valid[i..i + rw]);
+            for (((band, u), (&a, &b)), &c) in cells {
+                let all_in = (a >= lo) & (b <= hi);
+                let all_out = (b < lo) | (a > hi);
+                *band = if (c > 0) & all_in { 255 } else { 0 };
+                *u = u8::from((c > 0) & !all_in & !all_out);
+                any |= *u;
+            }
+        }
+        if any != 0 {
+            let (band, undecided, filtered) = (&mut sc.band, &sc.undecided, &mut sc.filtered);
+            for_each_run(undecided, rw, rh, &mut sc.columns, |part| {
+                let src = temps.roi(part.cv())?;
+                imgproc::bilateral_filter(
+                    &src,
+                    filtered,
+                    s.bilateral_diameter,
+                    s.bilateral_sigma_kelvin,
+                    s.bilateral_sigma_space,
+                    opencv::core::BORDER_REPLICATE,
+                )?;
+                let f = filtered.data_typed::<f32>()?;
+                for (dy, frow) in f.chunks_exact(part.w).enumerate() {
+                    let k = (part.y + dy) * rw + part.x;
+                    let cells = band[k..k + part.w].iter_mut().zip(&undecided[k..k + part.w]);
+                    for ((b, &u), &t) in cells.zip(frow) {
+                        if u != 0 {
+                            *b = if inside(t) { 255 } else { 0 };
+                        }
+                    }
+                }
+                Ok(())
+            })?;
+        }
+    } else {
+        for y in 0..rh {
+            let i = (roi.y + y) * w + roi.x;
+            let row = y * rw..(y + 1) * rw;
+            let cells = sc.band[row.clone()].iter_mut().zip(&sc.temps[row]);
+            for ((b, &t), &c) in cells.zip(&valid[i..i + rw]) {
+                *b = if (c > 0) & inside(t) { 255 } else { 0 };
+            }
+        }
+    }
+    drop(temps);
+    open_band(valid, w, roi, s, sc, out)
+}
+
+/// Calls `f` on the rectangles (strips of [`STRIP`] rows, column runs joined over gaps
+/// shorter than [`GAP`]) that hold every nonzero pixel of the `rw` x `rh` `undecided`.
+fn for_each_run(
+    undecided: &[u8],
+    rw: usize,
+    rh: usize,
+    columns: &mut Vec<u8>,
+    mut f: impl FnMut(Rect) -> Result<(), MaskError>,
+) -> Result<(), MaskError> {
+    for y0 in (0..rh).step_by(STRIP) {
+        let y1 = (y0 + STRIP).min(rh);
+        columns.clear();
+        columns.resize(rw, 0);
+        for row in undecided[y0 * rw..y1 * rw].chunks_exact(rw) {
+            for (c, u) in columns.iter_mut().zip(row) {
+                *c |= *u;
+            }
+        }
+        let mut x = 0;
+        while let Some(start) = columns[x..].iter().position(|c| *c != 0).map(|p| p + x) {
+            let mut end = start + 1;
+            let mut gap = 0;
+            while end + gap < rw && gap < GAP {
+                if columns[end + gap] != 0 {
+                    end += gap + 1;
+                    gap = 0;
+                } else {
+                    gap += 1;
+                }
+            }
+            f(Rect {
+                x: start,
+                y: y0,
+                w: end - start,
+                h: y1 - y0,
+            })?;
+            x = end;
+            if x >= rw {
+                break;
+            }
+        }
     }
     Ok(())
 }

@@ -14,7 +14,12 @@
 //!    uncovered pixels set to the cold end first so they do not bleed into the band.
 //! 3. **Threshold** to the grey band, given in black-hot grey values and mirrored
 //!    (`255 - g`) for white-hot images, or, when [`MaskSettings::temperature_band`] is set, to a
-//!    temperature band in °C through the calibration's grey→°C mapping.
+//!    temperature band in °C through the calibration's grey→°C mapping; or, with
+//!    [`MaskSettings::auto_band`], to a band chosen per frame from the thermal histogram for
+//!    8-bit video of unknown gain ([`AutoBand`]). Radiometric images
+//!    ([`Masker::compute_radiometric`]: registered 16-bit counts, `T = offset + k · count`)
+//!    are filtered and thresholded in °C, with the default [`PersonBand`] (a margin above the
+//!    scene's background up to 38 °C) or a fixed `temperature_band`.
 //! 4. **Erode then dilate** (opening; OpenCV, rectangular kernels), restricted to covered pixels.
 //! 5. **Components** (OpenCV `connectedComponentsWithStats`, 8-connected); those smaller than
 //!    [`MaskSettings::min_area`] pixels are dropped.
@@ -52,7 +57,7 @@ use grow::GrowInput;
 use opencv::core::{Mat, Point, Size, BORDER_CONSTANT};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rdh_core::image::{GrayImage, RgbImage};
+use rdh_core::image::{GrayImage, Image, RgbImage};
 use rdh_core::{RdhFrame, Rig, ThermalCamera, ThermalPolarity};
 
 /// Mask value of a person pixel.
@@ -81,6 +86,10 @@ pub enum MaskError {
     /// A temperature band was asked for but the rig has no thermal calibration.
     #[error("a temperature band needs a thermal camera (grey→°C mapping) in the rig")]
     NoTemperatureMapping,
+    /// Radiometric counts given to a rig whose thermal images are 8-bit, or the other way
+    /// round.
+    #[error("{0}")]
+    Encoding(&'static str),
     /// A failure inside OpenCV.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),
@@ -154,9 +163,18 @@ pub struct MaskSettings {
     pub grey_band: [u8; 2],
     /// Grey-value polarity of the thermal image; `None` = the rig's (black-hot without one).
     pub polarity: Option<ThermalPolarity>,
-    /// Person band in °C (inclusive), used instead of `grey_band` when set; needs the rig's
-    /// thermal calibration.
+    /// Person band in °C (inclusive), used instead of `grey_band` (8-bit images, through the
+    /// calibration's grey→°C mapping) or the default [`PersonBand`] (radiometric images)
+    /// when set; needs the rig's thermal calibration.
     pub temperature_band: Option<[f64; 2]>,
+    /// The automatic band for 8-bit images of unknown gain ([`AutoBand`]), used instead of
+    /// `grey_band` and `temperature_band` when set (8-bit images only).
+    pub auto_band: Option<AutoBand>,
+    /// The default person band of radiometric images (used without `temperature_band`).
+    pub person_band: PersonBand,
+    /// Bilateral filter range sigma for radiometric images, kelvin (default 1.25: the 20
+    /// grey levels of 8-bit images at the synthetic camera's 16 K range).
+    pub bilateral_sigma_kelvin: f64,
     /// Erosion kernel size in pixels (square; 1 = none; default 3).
     pub erode: i32,
     /// Dilation kernel size after the erosion (default 3).
@@ -182,6 +200,9 @@ impl Default for MaskSettings {
             grey_band: [22, 95],
             polarity: None,
             temperature_band: None,
+            auto_band: None,
+            person_band: PersonBand::default(),
+            bilateral_sigma_kelvin: 1.25,
             erode: 3,
             dilate: 3,
             min_area: 60,
@@ -206,8 +227,28 @@ impl MaskSettings {
             return bad("grey_band must be [low, high] with low <= high");
         }
         if let Some([a, b]) = self.temperature_band {
-            if !(a.is_finite() && b.is_finite() && a <= b) {
-                return bad("temperature_band must be [low, high] °C");
+            if !(a.is_finite() && b.is_finite() && a < b) {
+                return Err(MaskError::Settings(format!(
+                    "temperature_band [{a}, {b}] °C: must be [low, high] with low < high"
+                )));
+            }
+        }
+        let p = &self.person_band;
+        let finite = [p.above_background, p.lowest_low, p.highest_low, p.high]
+            .iter()
+            .all(|v| v.is_finite());
+        if !(finite && p.lowest_low < p.highest_low && p.highest_low < p.high) {
+            return bad("person_band: needs lowest_low < highest_low < high (°C)");
+        }
+        if !(0.0..=0.99).contains(&p.background_smoothing) {
+            return bad("person_band.background_smoothing must be in [0, 0.99]");
+        }
+        if !(self.bilateral_sigma_kelvin.is_finite() && self.bilateral_sigma_kelvin > 0.0) {
+            return bad("bilateral_sigma_kelvin must be positive");
+        }
+        if let Some(a) = &self.auto_band {
+            if !(a.separation.is_finite() && a.separation > 0.0 && a.keep <= a.separation) {
+                return bad("auto_band: needs 0 < keep <= separation");
             }
         }
         if !(1..=31).contains(&self.erode) || !(1..=31).contains(&self.dilate) {
@@ -226,6 +267,98 @@ impl MaskSettings {
         }
         Ok(())
     }
+}
+
+/// The default person band of radiometric images, in °C: from a margin above the scene's
+/// background temperature up to a fixed top.
+///
+/// People's surfaces are warmer than the room they are in, by an amount that depends on the
+/// room: bare skin sits at 32–36 °C, a clothing surface between skin and air (26–32 °C at
+/// 20–25 °C, closer to the air the thicker the clothes). A fixed low edge therefore fails
+/// either in cool rooms (clothing below it) or in warm ones (walls above it); the low edge
+/// follows the background instead. The background is the given percentile of the covered
+/// pixels' temperatures (the room fills most of a view; people may fill the rest), followed
+/// over frames, and a frame whose percentile jumps up by more than `max_jump` (someone
+/// filling the view) keeps the previous value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PersonBand {
+    /// Kelvin above the background where the band starts (default 3.0).
+    pub above_background: f64,
+    /// The low edge never goes below this, °C (default 24).
+    pub lowest_low: f64,
+    /// The low edge never goes above this, °C (default 31: skin stays in the band whatever
+    /// the background estimate says).
+    pub highest_low: f64,
+    /// The top of the band, °C (default 38: above skin and fever, below hot objects such as
+    /// radiators, lamps and hot drinks).
+    pub high: f64,
+    /// Percentile of the covered temperatures taken as the background (default 0.25).
+    pub background_percentile: f64,
+    /// Weight of the previous background estimate in each frame's update (default 0.5).
+    pub background_smoothing: f64,
+    /// Largest upward jump of the background from one frame to the next that is believed,
+    /// kelvin (default 2).
+    pub max_jump: f64,
+}
+
+impl Default for PersonBand {
+    fn default() -> Self {
+        PersonBand {
+            above_background: 3.0,
+            lowest_low: 24.0,
+            highest_low: 31.0,
+            high: 38.0,
+            background_percentile: 0.25,
+            background_smoothing: 0.5,
+            max_jump: 2.0,
+        }
+    }
+}
+
+/// The automatic band of 8-bit images whose grey→temperature mapping is unknown (automatic
+/// gain control re-stretches every frame).
+///
+/// Per frame, on the covered pixels' grey values turned to hotness (black-hot: `255 − g`):
+/// Otsu's threshold (OpenCV) splits them into a cold class (the room) and a warm class. People
+/// are present when the classes are well apart: `(μ_warm − μ_cold) / (σ_warm + σ_cold) ≥
+/// separation` (a room alone, stretched over the 8 bits by the gain, gives about 1–2; a
+/// person in front of it 4–8). The band then starts half way between the cold class's 90th
+/// and the warm class's 10th percentile (where a pixel half on a person's clothing, half on
+/// the room falls) and reaches the hottest grey. Once people were seen, a lower separation
+/// (`keep`) suffices in the next frames (hysteresis), so a person partly leaving the view is
+/// not dropped at once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutoBand {
+    /// Class separation that says people are present (default 3.0).
+    pub separation: f64,
+    /// Separation that keeps them present after a frame with people (default 2.5).
+    pub keep: f64,
+}
+
+impl Default for AutoBand {
+    fn default() -> Self {
+        AutoBand {
+            separation: 3.0,
+            keep: 2.5,
+        }
+    }
+}
+
+/// The band a frame was thresholded with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrameBand {
+    /// Black-hot grey values `[low, high]` (8-bit images).
+    Grey([u8; 2]),
+    /// Hotness `[low, 255]` chosen by the automatic band; `None` when it found no people.
+    Auto(Option<u8>),
+    /// °C `[low, high]` (radiometric images), with the background estimate when the default
+    /// person band chose the low edge.
+    Celsius {
+        /// The band.
+        band: [f64; 2],
+        /// The background temperature, °C.
+        background: Option<f64>,
+    },
 }
 
 /// One thermal person component and what became of it.
@@ -258,6 +391,8 @@ pub struct HumanMask {
     pub components: Vec<Component>,
     /// The policy SLAM should apply to unknown pixels (copied from the settings).
     pub unknown_policy: UnknownPolicy,
+    /// The band this frame was thresholded with.
+    pub band: FrameBand,
 }
 
 impl HumanMask {
@@ -299,6 +434,13 @@ pub struct Masker {
     bearings: Vec<[f32; 2]>,
     in_band: [bool; 256],
     cold: u8,
+    polarity: ThermalPolarity,
+    /// `(°C per count, °C of count 0)` of a radiometric rig.
+    celsius: Option<(f64, f64)>,
+    /// The automatic band found people in the previous frame.
+    auto_present: bool,
+    /// The background temperature followed over frames (radiometric default band).
+    background: Option<f64>,
     /// Per-frame buffers, reused.
     scratch: Scratch,
 }
@@ -319,6 +461,12 @@ struct Scratch {
     person: Vec<u8>,
     /// Depths of each component's thermal pixels.
     depths: Vec<Vec<f32>>,
+    /// Temperatures per depth pixel (radiometric frames), °C.
+    celsius: Vec<f32>,
+    /// Histogram of covered temperatures (background estimate).
+    bins: Vec<u32>,
+    hotness: Vec<u8>,
+    otsu: Mat,
     labels: Mat,
     near_mat: Mat,
     margin_mat: Mat,
@@ -444,6 +592,10 @@ impl Masker {
             bearings,
             in_band,
             cold,
+            polarity,
+            celsius: rig.thermal.and_then(|t| t.encoding.celsius_scale()),
+            auto_present: false,
+            background: None,
             scratch: Scratch::default(),
         })
     }
@@ -489,8 +641,126 @@ impl Masker {
         Ok(())
     }
 
-    /// The human mask of one RDH frame.
+    /// The human mask of one RDH frame with an 8-bit thermal image.
     pub fn compute(&mut self, frame: &RdhFrame) -> Result<HumanMask, MaskError> {
+        if self.celsius.is_some() {
+            return Err(MaskError::Encoding(
+                "the rig's thermal images are radiometric: mask with compute_radiometric and \
+                 the registered counts",
+            ));
+        }
+        self.compute_impl(frame, None)
+    }
+
+    /// The human mask of one RDH frame of a radiometric rig: `counts` are the registered
+    /// 16-bit counts (`rdh_register::Registrar::register_radiometric_into`), valid where
+    /// `frame.thermal_valid` is.
+    pub fn compute_radiometric(
+        &mut self,
+        frame: &RdhFrame,
+        counts: &Image<u16>,
+    ) -> Result<HumanMask, MaskError> {
+        let Some(scale) = self.celsius else {
+            return Err(MaskError::Encoding(
+                "radiometric counts given, but the rig's thermal images are 8-bit \
+                 (thermal_encoding: agc8)",
+            ));
+        };
+        let n = self.width * self.height;
+        if (counts.width, counts.height, counts.channels, counts.data.len())
+            != (self.width, self.height, 1, n)
+        {
+            return Err(MaskError::Size {
+                image: "thermal counts",
+                expected: format!("{}x{}", self.width, self.height),
+                found: format!("{}x{}x{}", counts.width, counts.height, counts.channels),
+            });
+        }
+        self.compute_impl(frame, Some((counts, scale)))
+    }
+
+    /// The band of an 8-bit frame: the automatic one, or the fixed table.
+    fn grey_band_of(&mut self, thermal: &[u8], valid: &[u8], roi: Rect) -> Result<FrameBand, MaskError> {
+        let Some(auto) = self.settings.auto_band else {
+            let [lo, hi] = self.settings.grey_band;
+            return Ok(FrameBand::Grey([lo, hi]));
+        };
+        let w = self.width;
+        let sc = &mut self.scratch;
+        sc.hotness.clear();
+        for y in roi.y..roi.y + roi.h {
+            let i = y * w + roi.x;
+            for (&g, &c) in thermal[i..i + roi.w].iter().zip(&valid[i..i + roi.w]) {
+                if c > 0 {
+                    sc.hotness.push(match self.polarity {
+                        ThermalPolarity::BlackHot => 255 - g,
+                        ThermalPolarity::WhiteHot => g,
+                    });
+                }
+            }
+        }
+        let need = if self.auto_present { auto.keep } else { auto.separation };
+        let low = auto_low(&sc.hotness, need, &mut sc.otsu)?;
+        self.auto_present = low.is_some();
+        let cold_hot: fn(usize) -> usize = match self.polarity {
+            ThermalPolarity::BlackHot => |g| 255 - g,
+            ThermalPolarity::WhiteHot => |g| g,
+        };
+        for (g, b) in self.in_band.iter_mut().enumerate() {
+            *b = low.is_some_and(|l| cold_hot(g) >= l as usize);
+        }
+        Ok(FrameBand::Auto(low))
+    }
+
+    /// The °C band of a radiometric frame (`celsius` over the frame, valid where `valid`).
+    fn celsius_band_of(&mut self, valid: &[u8], roi: Rect) -> FrameBand {
+        if let Some(band) = self.settings.temperature_band {
+            return FrameBand::Celsius {
+                band,
+                background: None,
+            };
+        }
+        let p = self.settings.person_band;
+        let w = self.width;
+        let sc = &mut self.scratch;
+        // A histogram rather than a selection: one pass, and its bins are far finer than any
+        // camera's noise.
+        sc.bins.clear();
+        sc.bins.resize(HIST_BINS, 0);
+        let mut total = 0usize;
+        for y in roi.y..roi.y + roi.h {
+            let i = y * w + roi.x;
+            for (&t, &c) in sc.celsius[i..i + roi.w].iter().zip(&valid[i..i + roi.w]) {
+                if c > 0 {
+                    let k = ((t - HIST_LOW) / HIST_BIN).clamp(0.0, (HIST_BINS - 1) as f32);
+                    sc.bins[k as usize] += 1;
+                    total += 1;
+                }
+            }
+        }
+        let frame_background = percentile(&sc.bins, total, p.background_percentile);
+        let background = match (self.background, frame_background) {
+            (Some(prev), Some(now)) if now > prev + p.max_jump => Some(prev),
+            (Some(prev), Some(now)) => {
+                Some(p.background_smoothing * prev + (1.0 - p.background_smoothing) * now)
+            }
+            (prev, now) => now.or(prev),
+        };
+        self.background = background;
+        let low = background
+            .map_or(p.lowest_low, |b| b + p.above_background)
+            .clamp(p.lowest_low, p.highest_low);
+        FrameBand::Celsius {
+            band: [low, p.high],
+            background,
+        }
+    }
+
+    fn compute_impl(
+        &mut self,
+        frame: &RdhFrame,
+        counts: Option<(&Image<u16>, (f64, f64))>,
+    ) -> Result<HumanMask, MaskError> {
         self.check(frame)?;
         let s = self.settings;
         let (w, h) = (self.width, self.height);
@@ -504,21 +774,62 @@ impl Masker {
         }
         let mut components = Vec::new();
         let mut person_pixels = 0;
+        let mut frame_band = match counts {
+            Some(_) => FrameBand::Celsius {
+                band: s.temperature_band.unwrap_or([s.person_band.lowest_low, s.person_band.high]),
+                background: None,
+            },
+            None if s.auto_band.is_some() => FrameBand::Auto(None),
+            None => FrameBand::Grey(s.grey_band),
+        };
         if let Some(covered_box) = covered_box {
             let roi = covered_box.around_covered(&s, w, h);
-            let sc = &mut self.scratch;
             // 2–4. Bilateral filter, band and opening, on the ROI only.
-            band::opened_band(
-                &frame.thermal.data,
-                valid,
-                w,
-                roi,
-                &s,
-                &self.in_band,
-                self.cold,
-                &mut sc.band,
-                &mut sc.opened,
-            )?;
+            match counts {
+                Some((counts, (k, c0))) => {
+                    let sc = &mut self.scratch;
+                    sc.celsius.clear();
+                    sc.celsius.resize(n, 0.0);
+                    for y in roi.y..roi.y + roi.h {
+                        let i = y * w + roi.x;
+                        let cells = sc.celsius[i..i + roi.w].iter_mut().zip(&counts.data[i..i + roi.w]);
+                        for (t, &c) in cells {
+                            *t = (c0 + k * c as f64) as f32;
+                        }
+                    }
+                    frame_band = self.celsius_band_of(valid, roi);
+                    let FrameBand::Celsius { band: [lo, hi], .. } = frame_band else {
+                        return Err(MaskError::Settings("internal: band kind".into()));
+                    };
+                    let sc = &mut self.scratch;
+                    band::opened_band_celsius(
+                        &sc.celsius,
+                        valid,
+                        w,
+                        roi,
+                        &s,
+                        [lo as f32, hi as f32],
+                        &mut sc.band,
+                        &mut sc.opened,
+                    )?;
+                }
+                None => {
+                    frame_band = self.grey_band_of(&frame.thermal.data, valid, roi)?;
+                    let sc = &mut self.scratch;
+                    band::opened_band(
+                        &frame.thermal.data,
+                        valid,
+                        w,
+                        roi,
+                        &s,
+                        &self.in_band,
+                        self.cold,
+                        &mut sc.band,
+                        &mut sc.opened,
+                    )?;
+                }
+            }
+            let sc = &mut self.scratch;
             let grown = grow::components(
                 &GrowInput {
                     width: w,
@@ -542,8 +853,87 @@ impl Masker {
             person_pixels,
             components,
             unknown_policy: s.unknown_policy,
+            band: frame_band,
         })
     }
+}
+
+/// Lowest temperature of the background histogram, °C.
+const HIST_LOW: f32 = -40.0;
+/// Bin width of the background histogram, kelvin.
+const HIST_BIN: f32 = 0.05;
+/// Bins of the background histogram (−40 to 160 °C).
+const HIST_BINS: usize = 4000;
+
+/// The `q` quantile (0..1) of the histogram `bins` of `total` values (bin centre, °C), `None`
+/// when empty.
+fn percentile(bins: &[u32], total: usize, q: f64) -> Option<f64> {
+    if total == 0 {
+        return None;
+    }
+    let target = ((q.clamp(0.0, 1.0) * total as f64).ceil() as usize).max(1);
+    let mut acc = 0usize;
+    for (k, &c) in bins.iter().enumerate() {
+        acc += c as usize;
+        if acc >= target {
+            return Some((HIST_LOW + (k as f32 + 0.5) * HIST_BIN) as f64);
+        }
+    }
+    None
+}
+
+/// The automatic band's low edge in hotness for the covered pixels' `hotness`, or `None`
+/// when the two classes are less than `need` apart (see [`AutoBand`]).
+fn auto_low(hotness: &[u8], need: f64, otsu: &mut Mat) -> Result<Option<u8>, MaskError> {
+    if hotness.len() < 16 {
+        return Ok(None);
+    }
+    let src = mat_ref(hotness, hotness.len(), 1)?;
+    let t = imgproc::threshold(
+        &src,
+        otsu,
+        0.0,
+        255.0,
+        imgproc::THRESH_BINARY | imgproc::THRESH_OTSU,
+    )?;
+    let mut hist = [0usize; 256];
+    for &v in hotness {
+        hist[v as usize] += 1;
+    }
+    let t = t.clamp(0.0, 254.0) as usize;
+    let stats = |r: std::ops::RangeInclusive<usize>| {
+        let n: usize = hist[r.clone()].iter().sum();
+        if n == 0 {
+            return None;
+        }
+        let mean = r.clone().map(|g| g as f64 * hist[g] as f64).sum::<f64>() / n as f64;
+        let var = r
+            .clone()
+            .map(|g| (g as f64 - mean).powi(2) * hist[g] as f64)
+            .sum::<f64>()
+            / n as f64;
+        let quantile = |q: f64| {
+            let target = (q * n as f64).ceil().max(1.0) as usize;
+            let mut acc = 0;
+            for g in r.clone() {
+                acc += hist[g];
+                if acc >= target {
+                    return g as f64;
+                }
+            }
+            *r.end() as f64
+        };
+        Some((mean, var.sqrt(), quantile(0.1), quantile(0.9)))
+    };
+    let (Some((m0, s0, _, cold90)), Some((m1, s1, warm10, _))) = (stats(0..=t), stats(t + 1..=255))
+    else {
+        return Ok(None);
+    };
+    let separation = (m1 - m0) / (s0 + s1).max(1.0);
+    if separation < need {
+        return Ok(None);
+    }
+    Ok(Some((0.5 * (cold90 + warm10)).round().clamp(1.0, 255.0) as u8))
 }
 
 /// Step 8: the person pixels of `sc.person` (frame-sized, all inside `person_box`) dilated
@@ -612,4 +1002,66 @@ pub fn overlay(frame: &RdhFrame, mask: &HumanMask) -> RgbImage {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn percentile_of_a_histogram() {
+        let mut bins = vec![0u32; HIST_BINS];
+        // 30 values at 22.0 °C, 10 at 33.0 °C.
+        bins[((22.0 - HIST_LOW) / HIST_BIN) as usize] = 30;
+        bins[((33.0 - HIST_LOW) / HIST_BIN) as usize] = 10;
+        let p25 = percentile(&bins, 40, 0.25).unwrap();
+        assert!((p25 - 22.0).abs() <= 0.05, "{p25}");
+        let p90 = percentile(&bins, 40, 0.9).unwrap();
+        assert!((p90 - 33.0).abs() <= 0.05, "{p90}");
+        assert_eq!(percentile(&bins, 0, 0.5), None);
+    }
+
+    /// Hotness values: a room spread over `room`, people over `people` (uniform), `n` each.
+    fn scene(room: [u8; 2], people: Option<[u8; 2]>, n: usize) -> Vec<u8> {
+        let spread =
+            |[a, b]: [u8; 2], k: usize| a + ((k * 7919) % (b as usize - a as usize + 1)) as u8;
+        let mut v: Vec<u8> = (0..3 * n).map(|k| spread(room, k)).collect();
+        if let Some(p) = people {
+            v.extend((0..n).map(|k| spread(p, k)));
+        }
+        v
+    }
+
+    #[test]
+    fn automatic_band_separates_people_from_a_stretched_room() {
+        let mut otsu = Mat::default();
+        // AGC with people: room in the bottom fifth, people in the top half.
+        let with = scene([0, 50], Some([170, 255]), 2000);
+        let low = auto_low(&with, 3.0, &mut otsu).unwrap().unwrap();
+        assert!((80..=140).contains(&low), "{low}");
+        // The room alone, stretched over the 8 bits: no people.
+        let alone = scene([0, 255], None, 2000);
+        assert_eq!(auto_low(&alone, 3.0, &mut otsu).unwrap(), None);
+        assert_eq!(auto_low(&[], 3.0, &mut otsu).unwrap(), None);
+    }
+
+    #[test]
+    fn bands_with_low_not_below_high_are_errors() {
+        let s = MaskSettings {
+            temperature_band: Some([30.0, 30.0]),
+            ..MaskSettings::default()
+        };
+        let e = Masker::new(&Rig::paper(), &s).unwrap_err().to_string();
+        assert!(e.contains("temperature_band [30, 30]") && e.contains("low < high"), "{e}");
+        let s = MaskSettings {
+            person_band: PersonBand {
+                high: 20.0,
+                ..PersonBand::default()
+            },
+            ..MaskSettings::default()
+        };
+        let e = Masker::new(&Rig::paper(), &s).unwrap_err().to_string();
+        assert!(e.contains("person_band"), "{e}");
+    }
 }

@@ -35,7 +35,7 @@ fn frame(rig: &Rig) -> RawFrame {
         timestamp: 0.0,
         rgb,
         depth,
-        thermal: Some(thermal),
+        thermal: Some(thermal.into()),
     }
 }
 
@@ -61,6 +61,28 @@ fn run<M: Measurement>(c: &mut Criterion<M>, group: &str) {
             b.iter(|| reg.register_into(&raw, &mut out).unwrap())
         });
     }
+    // A radiometric camera: the same scene as 16-bit counts (0.01 K, about 20–45 °C).
+    let mut radiometric = rig;
+    if let Some(t) = radiometric.thermal.as_mut() {
+        t.encoding = rdh_core::ThermalEncoding::Radiometric16 {
+            kelvin_per_count: 0.01,
+            kelvin_offset: 0.0,
+        };
+    }
+    let mut raw16 = raw.clone();
+    if let Some(rdh_core::ThermalImage::Grey8(g)) = &raw.thermal {
+        let counts = g.data.iter().map(|v| 29315 + 10 * *v as u16).collect();
+        raw16.thermal = Some(rdh_core::image::Image::from_vec(g.width, g.height, 1, counts).unwrap().into());
+    }
+    let mut reg = Registrar::new(&radiometric, &RegisterOptions::default()).unwrap();
+    let mut out = reg.register(&raw16).unwrap();
+    let mut counts = rdh_core::image::Image::new(0, 0, 1);
+    g.bench_function("register_512x424_radiometric16", |b| {
+        b.iter(|| {
+            reg.register_radiometric_into(&raw16, &mut out, &mut counts)
+                .unwrap()
+        })
+    });
     let mut wide = rig;
     wide.thermal = None;
     let mut raw_no_thermal = raw.clone();

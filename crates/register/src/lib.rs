@@ -26,7 +26,10 @@
 //!    near one's colour. Near an occluding edge the test errs towards invalid (up to about one
 //!    cell), never towards a wrong colour.
 //! 5. **Sample**: colour bilinearly, thermal bilinearly or by nearest neighbour
-//!    ([`Sampling`]), clamping the 2x2 neighbourhood at the image border.
+//!    ([`Sampling`]), clamping the 2x2 neighbourhood at the image border. A 16-bit
+//!    radiometric thermal image is sampled the same way into 16-bit counts
+//!    ([`Registrar::register_radiometric_into`]); the RDH frame's 8-bit thermal image then
+//!    shows those temperatures through the calibration's display window and polarity.
 //!
 //! Every output pixel is written on every frame: a pixel without depth, without a valid
 //! bearing, outside a camera's view or occluded holds 0 and validity 0 (never a stale or
@@ -47,8 +50,8 @@
 //! `sample`), compiled for SSE2, AVX2 and AVX-512 with identical results (`simd`).
 
 use nalgebra::Point2;
-use rdh_core::image::{DepthImage, GrayImage, RgbImage};
-use rdh_core::{PinholeCamera, RawFrame, RdhFrame, Rig};
+use rdh_core::image::{DepthImage, GrayImage, Image, RgbImage};
+use rdh_core::{PinholeCamera, RawFrame, RdhFrame, Rig, ThermalImage};
 
 mod reach;
 mod sample;
@@ -85,6 +88,14 @@ pub enum RegisterError {
     UnexpectedThermal {
         /// Frame index.
         index: usize,
+    },
+    /// A thermal image whose bit depth is not the rig's thermal encoding.
+    #[error("frame {index}: {message}")]
+    ThermalEncoding {
+        /// Frame index.
+        index: usize,
+        /// What does not match.
+        message: &'static str,
     },
     /// A rig that cannot be used (zero size, non-positive focal length, non-finite values).
     #[error("invalid rig: {0}")]
@@ -182,6 +193,10 @@ pub struct Registrar {
     bearings: Vec<[f32; 2]>,
     rgb: Target,
     thermal: Option<Target>,
+    /// 8-bit display grey of every radiometric count (radiometric rigs only).
+    display: Vec<u8>,
+    /// Registered counts when the caller does not keep them.
+    counts: Image<u16>,
 }
 
 fn size_text(w: usize, h: usize, c: usize) -> String {
@@ -232,12 +247,20 @@ impl Registrar {
                 options.max_depth,
             )
         });
+        let display = match &rig.thermal {
+            Some(t) if t.encoding.is_radiometric() => (0..=u16::MAX)
+                .map(|c| t.grey_of(t.encoding.celsius_of_count(c).unwrap_or(t.temp_min)))
+                .collect(),
+            _ => Vec::new(),
+        };
         Ok(Registrar {
             rig: *rig,
             options: *options,
             bearings,
             rgb,
             thermal,
+            display,
+            counts: Image::new(0, 0, 1),
         })
     }
 
@@ -296,13 +319,28 @@ impl Registrar {
         }
         match (&self.rig.thermal, &raw.thermal) {
             (Some(t), Some(img)) => {
-                size("thermal", &t.camera, 1, img.width, img.height, img.channels)?;
-                if img.data.len() != img.width * img.height {
+                let (w, h) = img.size();
+                size("thermal", &t.camera, 1, w, h, img.channels())?;
+                if img.len() != w * h {
                     return Err(RegisterError::ImageSize {
                         index,
                         image: "thermal",
-                        expected: format!("{} samples", img.width * img.height),
-                        found: format!("{} samples", img.data.len()),
+                        expected: format!("{} samples", w * h),
+                        found: format!("{} samples", img.len()),
+                    });
+                }
+                if img.bits() == 16 && !t.encoding.is_radiometric() {
+                    return Err(RegisterError::ThermalEncoding {
+                        index,
+                        message: "the thermal image has 16-bit counts but the rig gives no \
+                                  unit for them (thermal_encoding: radiometric16)",
+                    });
+                }
+                if img.bits() == 8 && t.encoding.is_radiometric() {
+                    return Err(RegisterError::ThermalEncoding {
+                        index,
+                        message: "the thermal image is 8-bit but the rig declares 16-bit \
+                                  radiometric counts",
                     });
                 }
             }
@@ -328,12 +366,58 @@ impl Registrar {
         Ok(out)
     }
 
+    /// Register one frame into a new RDH frame, and its radiometric thermal counts into
+    /// `counts` (see [`Registrar::register_radiometric_into`]).
+    pub fn register_radiometric(
+        &mut self,
+        raw: &RawFrame,
+        counts: &mut Image<u16>,
+    ) -> Result<RdhFrame, RegisterError> {
+        let (w, h) = (self.rig.depth.width, self.rig.depth.height);
+        let mut out = RdhFrame {
+            timestamp: raw.timestamp,
+            depth: DepthImage::new(w, h, 1),
+            rgb: RgbImage::new(w, h, 3),
+            rgb_valid: GrayImage::new(w, h, 1),
+            thermal: GrayImage::new(w, h, 1),
+            thermal_valid: GrayImage::new(w, h, 1),
+        };
+        self.register_impl(raw, &mut out, counts)?;
+        Ok(out)
+    }
+
     /// Register one frame into `out`, reusing its buffers (resized when their size differs).
-    /// Every pixel of `out` is overwritten. On error `out` is left unchanged.
+    /// Every pixel of `out` is overwritten. On error `out` is left unchanged. A radiometric
+    /// thermal image's counts are registered too but only shown in `out.thermal` (8-bit);
+    /// [`Registrar::register_radiometric_into`] keeps them.
     pub fn register_into(
         &mut self,
         raw: &RawFrame,
         out: &mut RdhFrame,
+    ) -> Result<(), RegisterError> {
+        let mut counts = std::mem::replace(&mut self.counts, Image::new(0, 0, 1));
+        let r = self.register_impl(raw, out, &mut counts);
+        self.counts = counts;
+        r
+    }
+
+    /// [`Registrar::register_into`], and the registered 16-bit counts of a radiometric thermal
+    /// image into `counts` (depth-frame sized; valid where `out.thermal_valid` is; all 0 for
+    /// an 8-bit thermal image or none).
+    pub fn register_radiometric_into(
+        &mut self,
+        raw: &RawFrame,
+        out: &mut RdhFrame,
+        counts: &mut Image<u16>,
+    ) -> Result<(), RegisterError> {
+        self.register_impl(raw, out, counts)
+    }
+
+    fn register_impl(
+        &mut self,
+        raw: &RawFrame,
+        out: &mut RdhFrame,
+        counts: &mut Image<u16>,
     ) -> Result<(), RegisterError> {
         self.check(raw)?;
         let (w, h) = (self.rig.depth.width, self.rig.depth.height);
@@ -353,6 +437,10 @@ impl Registrar {
         reshape(&mut out.rgb_valid, 1);
         reshape(&mut out.thermal, 1);
         reshape(&mut out.thermal_valid, 1);
+        counts.width = w;
+        counts.height = h;
+        counts.channels = 1;
+        counts.data.resize(n, 0);
         let scale = (1.0 / self.rig.depth_factor) as f32;
         for (o, &d) in out.depth.data.iter_mut().zip(&raw.depth.data) {
             let z = d as f32 * scale;
@@ -390,8 +478,49 @@ impl Registrar {
                 &mut out.rgb_valid.data,
             );
         }
+        if !matches!(raw.thermal, Some(ThermalImage::Counts16(_))) {
+            counts.data.fill(0);
+        }
         match (self.thermal.as_mut(), raw.thermal.as_ref()) {
-            (Some(t), Some(img)) if t.identity => {
+            (Some(t), Some(ThermalImage::Counts16(img))) => {
+                if t.identity {
+                    for ((o, ok), (&c, &z)) in counts
+                        .data
+                        .iter_mut()
+                        .zip(out.thermal_valid.data.iter_mut())
+                        .zip(img.data.iter().zip(&out.depth.data))
+                    {
+                        let seen = z > 0.0;
+                        *o = if seen { c } else { 0 };
+                        *ok = if seen { 255 } else { 0 };
+                    }
+                } else {
+                    t.project_all(&out.depth.data, w, o.occlusion);
+                    t.sample16(
+                        (&out.depth.data, w),
+                        &img.data,
+                        o.thermal_sampling,
+                        occlusion,
+                        &mut counts.data,
+                        &mut out.thermal_valid.data,
+                    );
+                }
+                let display = &self.display;
+                for ((g, &c), &ok) in out
+                    .thermal
+                    .data
+                    .iter_mut()
+                    .zip(&counts.data)
+                    .zip(&out.thermal_valid.data)
+                {
+                    *g = if ok > 0 {
+                        display.get(c as usize).copied().unwrap_or(0)
+                    } else {
+                        0
+                    };
+                }
+            }
+            (Some(t), Some(ThermalImage::Grey8(img))) if t.identity => {
                 for ((o, ok), (&g, &z)) in out
                     .thermal
                     .data
@@ -404,7 +533,7 @@ impl Registrar {
                     *ok = if seen { 255 } else { 0 };
                 }
             }
-            (Some(t), Some(img)) => {
+            (Some(t), Some(ThermalImage::Grey8(img))) => {
                 t.project_all(&out.depth.data, w, o.occlusion);
                 t.sample::<1>(
                     (&out.depth.data, w),
@@ -437,7 +566,7 @@ pub fn register_frame(
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use rdh_core::image::{DepthMmImage, GrayImage, RgbImage};
+    use rdh_core::image::{DepthMmImage, GrayImage, Image, RgbImage};
     use rdh_core::{Distortion, Pose};
     use target::monotonic_radius;
 
@@ -516,7 +645,7 @@ mod tests {
             timestamp: 0.0,
             rgb,
             depth,
-            thermal: Some(thermal),
+            thermal: Some(thermal.into()),
         };
         let detected = Simd::detect();
         let mut variants = vec![Simd::Baseline];
@@ -550,6 +679,88 @@ mod tests {
                 assert_eq!(f.thermal.data, base.thermal.data);
                 assert_eq!(f.thermal_valid.data, base.thermal_valid.data);
             }
+        }
+    }
+
+    /// 16-bit counts that are a linear function of an 8-bit image register to the same
+    /// function of the registered 8-bit image (up to the 8-bit path's rounding), with the
+    /// same validity; the 8-bit display of the counts follows the calibration's window.
+    #[test]
+    fn radiometric_counts_register_like_grey_values() {
+        let rig = Rig::paper();
+        let (w, h) = (rig.depth.width, rig.depth.height);
+        let mut depth = DepthMmImage::new(w, h, 1);
+        for (i, d) in depth.data.iter_mut().enumerate() {
+            let x = i % w;
+            *d = if i % 89 == 0 { 0 } else { 1800 + (x % 31) as u16 * 25 };
+        }
+        let t = rig.thermal.unwrap().camera;
+        let mut grey = GrayImage::new(t.width, t.height, 1);
+        for (i, v) in grey.data.iter_mut().enumerate() {
+            let (x, y) = (i % t.width, i / t.width);
+            *v = ((x / 3 + 2 * (y / 5)) % 256) as u8;
+        }
+        let counts: Vec<u16> = grey.data.iter().map(|g| 29315 + 10 * *g as u16).collect();
+        let counts = Image::from_vec(t.width, t.height, 1, counts).unwrap();
+        let raw = |thermal: ThermalImage| RawFrame {
+            index: 0,
+            timestamp: 0.0,
+            rgb: RgbImage::new(rig.rgb.width, rig.rgb.height, 3),
+            depth: depth.clone(),
+            thermal: Some(thermal),
+        };
+        let mut radiometric = rig;
+        if let Some(t) = radiometric.thermal.as_mut() {
+            t.encoding = rdh_core::ThermalEncoding::Radiometric16 {
+                kelvin_per_count: 0.01,
+                kelvin_offset: 0.0,
+            };
+        }
+        for sampling in [Sampling::Bilinear, Sampling::Nearest] {
+            let o = RegisterOptions {
+                thermal_sampling: sampling,
+                ..RegisterOptions::default()
+            };
+            let f8 = register_frame(&rig, &raw(grey.clone().into()), &o).unwrap();
+            let mut reg = Registrar::new(&radiometric, &o).unwrap();
+            let mut reg_counts = Image::new(0, 0, 1);
+            let f16 = reg
+                .register_radiometric(&raw(counts.clone().into()), &mut reg_counts)
+                .unwrap();
+            assert_eq!(f16.thermal_valid.data, f8.thermal_valid.data);
+            let valid = f8.thermal_valid.data.iter().filter(|v| **v > 0).count();
+            assert!(valid > 10_000, "{valid}");
+            let mut worst = 0i32;
+            for k in 0..w * h {
+                if f8.thermal_valid.data[k] == 0 {
+                    assert_eq!(reg_counts.data[k], 0);
+                    continue;
+                }
+                let expected = 29315 + 10 * f8.thermal.data[k] as i32;
+                worst = worst.max((reg_counts.data[k] as i32 - expected).abs());
+                // Display: black-hot over 20–45 °C.
+                let c = (reg_counts.data[k] as f64) * 0.01 - 273.15;
+                let shown = (255.0 * (45.0 - c) / 25.0).clamp(0.0, 255.0);
+                assert!(
+                    (f16.thermal.data[k] as f64 - shown).abs() <= 0.5 + 1e-9,
+                    "pixel {k}: {} for {shown}",
+                    f16.thermal.data[k]
+                );
+            }
+            // Nearest: exact; bilinear: the 8-bit path rounds to a grey level (10 counts).
+            let bound = if sampling == Sampling::Nearest { 0 } else { 6 };
+            assert!(worst <= bound, "{sampling:?}: {worst} counts off");
+            // The counts of an 8-bit rig, or of none, are all zero.
+            let mut none = Image::new(0, 0, 1);
+            let mut reg8 = Registrar::new(&rig, &o).unwrap();
+            reg8.register_radiometric(&raw(grey.clone().into()), &mut none)
+                .unwrap();
+            assert!(none.data.iter().all(|c| *c == 0) && none.data.len() == w * h);
+            // Bit depth and encoding must agree.
+            let e = reg8.register(&raw(counts.clone().into())).unwrap_err();
+            assert!(matches!(e, RegisterError::ThermalEncoding { .. }), "{e}");
+            let e = reg.register(&raw(grey.clone().into())).unwrap_err();
+            assert!(matches!(e, RegisterError::ThermalEncoding { .. }), "{e}");
         }
     }
 

@@ -177,6 +177,56 @@ impl Taps {
         }
     }
 
+    /// [`Taps::sample`] for a 16-bit single-channel image (radiometric thermal counts), with
+    /// the same taps, weights and validity. The blend needs 64-bit intermediates, so it has a
+    /// loop of its own and leaves the 8-bit path untouched.
+    pub(crate) fn sample16(
+        &mut self,
+        row: &Row,
+        n: usize,
+        (w, h): (usize, usize),
+        (image, sampling, occlusion): (&[u16], Sampling, Option<&Occlusion<'_>>),
+        out: &mut [u16],
+        valid: &mut [u8],
+    ) {
+        self.resize(n);
+        self.keep(row, n, occlusion);
+        let at = |p: usize| image.get(p).copied().map_or(0, u32::from);
+        match sampling {
+            Sampling::Bilinear => {
+                self.bilinear_taps(row, n, w, h);
+                for j in 0..n {
+                    let (p, d) = (self.pixel[j] as usize, self.down[j] as usize);
+                    let (wx, wy) = (self.wx[j], self.wy[j]);
+                    let (ix, iy) = (ONE - wx, ONE - wy);
+                    // A right weight of 0 (last column) makes the right tap's value irrelevant.
+                    let top = at(p) * ix + at(p + 1) * wx;
+                    let bottom = at(p + d) * ix + at(p + d + 1) * wx;
+                    let v = (u64::from(top) * u64::from(iy)
+                        + u64::from(bottom) * u64::from(wy)
+                        + (1 << (2 * BITS - 1)))
+                        >> (2 * BITS);
+                    self.blended[j] = v.min(u64::from(u16::MAX)) as u32;
+                }
+            }
+            Sampling::Nearest => {
+                self.nearest_taps(row, n, w, h);
+                for j in 0..n {
+                    self.blended[j] = at(self.pixel[j] as usize);
+                }
+            }
+        }
+        for ((o, ok), (&b, &zj)) in out
+            .iter_mut()
+            .zip(valid.iter_mut())
+            .zip(self.blended[..n].iter().zip(&self.z[..n]))
+        {
+            let seen = zj > 0.0;
+            *o = if seen { b as u16 } else { 0 };
+            *ok = if seen { 255 } else { 0 };
+        }
+    }
+
     /// Bilinear taps of `row[..n]`.
     #[inline(always)]
     fn bilinear_taps(&mut self, row: &Row, n: usize, w: usize, h: usize) {

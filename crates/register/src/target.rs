@@ -386,6 +386,44 @@ impl Target {
         }
         self.spans = spans;
     }
+
+    /// [`Target::sample`] of a 16-bit single-channel image (radiometric thermal counts).
+    pub(crate) fn sample16(
+        &mut self,
+        (z, depth_width): (&[f32], usize),
+        image: &[u16],
+        sampling: Sampling,
+        tolerance: Option<(f32, f32)>,
+        out: &mut [u16],
+        valid: &mut [u8],
+    ) {
+        out.fill(0);
+        valid.fill(0);
+        let spans = std::mem::take(&mut self.spans);
+        for (r, &(lo, hi)) in spans.iter().enumerate() {
+            let (lo, hi) = (lo as usize, hi as usize);
+            if lo >= hi {
+                continue;
+            }
+            let base = r * depth_width;
+            self.project(base + lo, &z[base + lo..base + hi]);
+            let size = (self.width, self.height);
+            let occlusion = tolerance.map(|(tol_abs, tol_rel)| Occlusion {
+                zbuf: &self.zbuf,
+                tol_abs,
+                tol_rel,
+            });
+            self.taps.sample16(
+                &self.row,
+                hi - lo,
+                size,
+                (image, sampling, occlusion.as_ref()),
+                &mut out[base + lo..base + hi],
+                &mut valid[base + lo..base + hi],
+            );
+        }
+        self.spans = spans;
+    }
 }
 
 #[cfg(test)]

@@ -232,7 +232,9 @@ fn optimised_registration_matches_the_reference_model() {
             let nearest = sampling == Sampling::Nearest;
             compare("rgb", (&f.rgb.data, &f.rgb_valid.data), want, 3, nearest);
             let t = rig.thermal.unwrap();
-            let img = raw.thermal.as_ref().unwrap();
+            let Some(rdh_core::ThermalImage::Grey8(img)) = raw.thermal.as_ref() else {
+                panic!("the synthetic default thermal image is 8-bit");
+            };
             let want = reference(
                 &reg,
                 z,

@@ -427,7 +427,7 @@ fn errors_name_the_problem() {
         "{e}"
     );
     let mut bad_thermal = good.clone();
-    bad_thermal.thermal = Some(GrayImage::new(5, 5, 1));
+    bad_thermal.thermal = Some(GrayImage::new(5, 5, 1).into());
     let e = reg.register(&bad_thermal).unwrap_err();
     assert!(
         matches!(

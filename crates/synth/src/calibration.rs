@@ -460,6 +460,7 @@ fn unreachable_thermal(rig: &Rig) -> rdh_core::ThermalCamera {
         polarity: ThermalPolarity::BlackHot,
         temp_min: 0.0,
         temp_max: 1.0,
+        encoding: rdh_core::ThermalEncoding::Agc8,
     }
 }
 

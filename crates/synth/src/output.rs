@@ -6,7 +6,7 @@
 //! |---|---|
 //! | `rgb/`, `rgb.txt` | colour images (8-bit RGB PNG) and their TUM-style list |
 //! | `depth/`, `depth.txt` | depth (16-bit PNG, millimetres, 0 = no measurement), Kinect V2 model |
-//! | `thermal/`, `thermal.txt` | thermal images (8-bit grey PNG, the rig's polarity and range) |
+//! | `thermal/`, `thermal.txt` | thermal images (8-bit grey PNG, the rig's polarity and range; 16-bit counts with radiometric output) |
 //! | `calibration.yaml` | the rig (what a user would calibrate), via `Rig::write` |
 //! | `truth.yaml` | the true rig (same keys) plus `synth_*` keys: preset, seed, timing, noise |
 //! | `groundtruth.txt` | depth camera `world_from_cam` at the depth timestamps (TUM) |
@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use rdh_core::atomic::write_atomic;
 use rdh_core::image::{DepthMmImage, GrayImage, RgbImage};
 use rdh_core::tum::write_tum;
-use rdh_core::{StampedPose, Trajectory};
+use rdh_core::{StampedPose, ThermalImage, Trajectory};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -163,7 +163,7 @@ pub fn save_gray(path: &Path, img: &GrayImage) -> Result<()> {
     Ok(write_atomic(path, &b)?)
 }
 
-/// Write a 16-bit depth PNG atomically.
+/// Write a 16-bit depth PNG (or radiometric thermal counts) atomically.
 pub fn save_depth(path: &Path, img: &DepthMmImage) -> Result<()> {
     let bytes: Vec<u8> = img.data.iter().flat_map(|d| d.to_ne_bytes()).collect();
     let b = png_bytes(
@@ -180,7 +180,10 @@ fn write_frame(out: &Path, names: &[String; 3], f: &FrameImages) -> Result<()> {
     let [rgb, depth, thermal] = names;
     save_rgb(&out.join("rgb").join(rgb), &f.rgb)?;
     save_depth(&out.join("depth").join(depth), &f.depth)?;
-    save_gray(&out.join("thermal").join(thermal), &f.thermal)?;
+    match &f.thermal {
+        ThermalImage::Grey8(g) => save_gray(&out.join("thermal").join(thermal), g)?,
+        ThermalImage::Counts16(c) => save_depth(&out.join("thermal").join(thermal), c)?,
+    }
     save_gray(&out.join("mask").join(depth), &f.mask)?;
     save_depth(&out.join("depth_true").join(depth), &f.depth_true)?;
     save_rgb(&out.join("registered_rgb").join(depth), &f.registered_rgb)?;
@@ -261,12 +264,14 @@ pub fn write_sequence(
 ) -> Result<SequenceSummary> {
     let world = World::new(config)?;
     prepare_output(out, &IMAGE_DIRS, &TOP_FILES, overwrite)?;
+    let agc = (config.thermal_output == crate::world::ThermalOutput::Auto8)
+        .then(|| world.agc_ranges());
     let done = AtomicUsize::new(0);
     let per_frame: Vec<(String, f64, f64)> = (0..world.len())
         .into_par_iter()
         .map(|i| -> Result<(String, f64, f64)> {
             let render = world.render_frame(i);
-            let images = world.images(&render);
+            let images = world.images_with_agc(&render, agc.as_ref().map(|a| a[i]));
             let st = render.stamps;
             let names = [
                 image_name(st.rgb),

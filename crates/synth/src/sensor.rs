@@ -13,13 +13,17 @@
 //!   noise of `netd` °C, then the 8-bit mapping of the rig:
 //!   black-hot `grey = 255 (t_max − T) / (t_max − t_min)`, white-hot `255 (T − t_min) / (t_max − t_min)`,
 //!   rounded and clamped to 0..255. Pixels without a valid ray are 0.
+//!   Radiometric output ([`radiometric_image`]) writes the same noisy temperatures as 16-bit
+//!   counts, `count = round((T + 273.15 − offset) / kelvin_per_count)` (FLIR TemperatureLinear:
+//!   0.01 K per count, offset 0). Automatic gain ([`AgcState`]) maps each frame's own range
+//!   (noisy minimum to maximum, smoothed over frames) onto the 8 bits.
 //! - **IR**: active-illumination intensity (albedo · cos θ / range²) with a gain, blur and noise.
 //!
 //! Noise is a pure function of (seed, frame, stream, pixel), so renders are reproducible.
 
 use crate::render::{CameraRender, NO_OBJECT};
 use crate::rng::{gauss, hash3, mix, unit};
-use rdh_core::image::{DepthMmImage, GrayImage, RgbImage};
+use rdh_core::image::{DepthMmImage, GrayImage, Image, RgbImage};
 use rdh_core::ThermalPolarity;
 
 /// Stream tags for noise keys.
@@ -272,6 +276,40 @@ impl ThermalMapping {
     }
 }
 
+/// The temperatures a thermal camera measures in a render: optics blur (σ pixels), noise
+/// (`netd` °C); `None` where the pixel has no valid ray. Pixels that see nothing (cannot
+/// happen inside a room) take `empty` °C.
+pub fn measured_temperatures(
+    render: &CameraRender,
+    empty: f64,
+    blur_sigma: f64,
+    netd: f64,
+    key: u64,
+) -> Vec<Option<f64>> {
+    let (w, h) = (render.width, render.height);
+    let mut temps: Vec<f32> = render
+        .pixels
+        .iter()
+        .map(|p| {
+            if p.object == NO_OBJECT {
+                empty as f32
+            } else {
+                p.temperature
+            }
+        })
+        .collect();
+    blur(&mut temps, w, h, 1, &gaussian_kernel(blur_sigma));
+    temps
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            render.pixels[i]
+                .valid_ray
+                .then(|| *t as f64 + netd * gauss(hash3(key, stream::THERMAL, i as i64, 0)))
+        })
+        .collect()
+}
+
 /// The thermal image of a render: optics blur (σ pixels), noise (°C), mapping.
 pub fn thermal_image(
     render: &CameraRender,
@@ -280,37 +318,93 @@ pub fn thermal_image(
     netd: f64,
     key: u64,
 ) -> GrayImage {
-    let (w, h) = (render.width, render.height);
-    // Pixels that see nothing (cannot happen inside a room) take the cold end.
-    let mut temps: Vec<f32> = render
-        .pixels
-        .iter()
-        .map(|p| {
-            if p.object == NO_OBJECT {
-                mapping.temp_min as f32
-            } else {
-                p.temperature
-            }
-        })
-        .collect();
-    blur(&mut temps, w, h, 1, &gaussian_kernel(blur_sigma));
-    let data = temps
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            if !render.pixels[i].valid_ray {
-                return 0;
-            }
-            let noisy = *t as f64 + netd * gauss(hash3(key, stream::THERMAL, i as i64, 0));
-            mapping.grey(noisy)
-        })
-        .collect();
+    let temps = measured_temperatures(render, mapping.temp_min, blur_sigma, netd, key);
+    grey_image(render.width, render.height, &temps, mapping)
+}
+
+/// Measured temperatures through an 8-bit mapping (0 where there is no value).
+pub fn grey_image(
+    width: usize,
+    height: usize,
+    temps: &[Option<f64>],
+    mapping: &ThermalMapping,
+) -> GrayImage {
     GrayImage {
-        width: w,
-        height: h,
+        width,
+        height,
         channels: 1,
-        data,
+        data: temps
+            .iter()
+            .map(|t| t.map_or(0, |t| mapping.grey(t)))
+            .collect(),
     }
+}
+
+/// Measured temperatures as radiometric counts, `T [K] = kelvin_offset + count ·
+/// kelvin_per_count` (rounded, clamped to 16 bits; 0 where there is no value).
+pub fn radiometric_image(
+    width: usize,
+    height: usize,
+    temps: &[Option<f64>],
+    kelvin_per_count: f64,
+    kelvin_offset: f64,
+) -> Image<u16> {
+    let count = |t: f64| {
+        ((t + rdh_core::calibration::ZERO_CELSIUS_IN_KELVIN - kelvin_offset) / kelvin_per_count)
+            .round()
+            .clamp(0.0, 65535.0) as u16
+    };
+    Image {
+        width,
+        height,
+        channels: 1,
+        data: temps.iter().map(|t| t.map_or(0, count)).collect(),
+    }
+}
+
+/// The range (°C) an automatic-gain camera stretches over its 8 bits, frame after frame: each
+/// frame's own minimum and maximum, followed with exponential smoothing (real AGC avoids
+/// flicker by adapting over a few frames).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgcState {
+    /// Weight of the previous range in each update (0 = no smoothing).
+    pub smoothing: f64,
+    range: Option<[f64; 2]>,
+}
+
+/// Smallest range an automatic gain stretches over 8 bits, °C (a uniform view would otherwise
+/// amplify noise without bound; cameras limit their gain the same way).
+pub const AGC_MIN_SPAN: f64 = 2.0;
+
+impl AgcState {
+    /// A camera that has seen nothing yet.
+    pub fn new(smoothing: f64) -> AgcState {
+        AgcState {
+            smoothing: smoothing.clamp(0.0, 0.99),
+            range: None,
+        }
+    }
+
+    /// Take a frame's measured `[min, max]` and return the range its image is stretched over.
+    pub fn update(&mut self, frame: [f64; 2]) -> [f64; 2] {
+        let a = self.smoothing;
+        let next = match self.range {
+            None => frame,
+            Some([lo, hi]) => [a * lo + (1.0 - a) * frame[0], a * hi + (1.0 - a) * frame[1]],
+        };
+        let mid = 0.5 * (next[0] + next[1]);
+        let half = 0.5 * (next[1] - next[0]).max(AGC_MIN_SPAN);
+        self.range = Some(next);
+        [mid - half, mid + half]
+    }
+}
+
+/// The minimum and maximum of measured temperatures (`None` when there is none).
+pub fn temperature_span(temps: &[Option<f64>]) -> Option<[f64; 2]> {
+    temps.iter().flatten().fold(None, |acc, &t| match acc {
+        None => Some([t, t]),
+        Some([lo, hi]) => Some([lo.min(t), hi.max(t)]),
+    })
 }
 
 /// The Kinect IR image of a render: intensity · gain, blur, noise, 8 bit.
@@ -415,6 +509,29 @@ mod tests {
         assert!(dropped > 3 && dropped < 25, "{dropped} dropped of 80");
         // Away from the edge nothing flies.
         assert!(img.data[5 * 40 + 5].abs_diff(2000) < 15);
+    }
+
+    #[test]
+    fn radiometric_counts_are_exact_temperatures() {
+        let t = [Some(35.0), Some(-273.15), None, Some(1000.0)];
+        let img = radiometric_image(4, 1, &t, 0.01, 0.0);
+        assert_eq!(img.data, vec![30815, 0, 0, 65535]);
+        let img = radiometric_image(4, 1, &t, 0.1, 0.0);
+        assert_eq!(img.data[0], 3082);
+    }
+
+    #[test]
+    fn agc_follows_the_frame_range_with_smoothing() {
+        let mut agc = AgcState::new(0.5);
+        assert_eq!(agc.update([20.0, 36.0]), [20.0, 36.0]);
+        // A hot object enters: the range moves half way each frame.
+        assert_eq!(agc.update([20.0, 48.0]), [20.0, 42.0]);
+        assert_eq!(agc.update([20.0, 48.0]), [20.0, 45.0]);
+        // A uniform view is not stretched below the minimum span.
+        let mut flat = AgcState::new(0.0);
+        assert_eq!(flat.update([22.0, 22.1]), [21.05, 23.05]);
+        assert_eq!(temperature_span(&[None, Some(3.0), Some(-1.0)]), Some([-1.0, 3.0]));
+        assert_eq!(temperature_span(&[None]), None);
     }
 
     #[test]

@@ -14,11 +14,17 @@ use crate::people::{Behaviour, PersonGeometry, PersonSpec, Stadium};
 use crate::render::{CameraRender, Channels, RayTable, NO_OBJECT};
 use crate::rng::{hash2, hash3, unit, Rng};
 use crate::scene::Scene;
-use crate::sensor::{colour_image, thermal_image, true_depth_mm, DepthModel, ThermalMapping};
+use crate::sensor::{
+    colour_image, grey_image, measured_temperatures, radiometric_image, temperature_span,
+    true_depth_mm, AgcState, DepthModel, ThermalMapping,
+};
 use crate::{Result, SynthError};
 use nalgebra::Point3;
 use rdh_core::image::{DepthMmImage, GrayImage, RgbImage};
-use rdh_core::{Distortion, PinholeCamera, Pose, Rig, ThermalCamera, ThermalPolarity};
+use rdh_core::{
+    Distortion, PinholeCamera, Pose, Rig, ThermalCamera, ThermalEncoding, ThermalImage,
+    ThermalPolarity,
+};
 use std::f64::consts::FRAC_PI_2;
 
 /// Motion and people presets, after the TUM RGB-D benchmark's dynamic sequences.
@@ -107,6 +113,73 @@ impl RigChoice {
             RigChoice::Paper => "paper",
             RigChoice::WideThermal => "wide_thermal",
         }
+    }
+}
+
+/// What the synthetic thermal camera writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThermalOutput {
+    /// 8-bit grey over the fixed range `thermal_range` (the paper's camera).
+    #[default]
+    Fixed8,
+    /// 8-bit grey with automatic gain: each frame stretched over its own (smoothed) range.
+    Auto8,
+    /// 16-bit radiometric counts, 0.01 K each (FLIR TemperatureLinear, high resolution).
+    Radiometric16,
+}
+
+impl ThermalOutput {
+    fn is_default(&self) -> bool {
+        *self == ThermalOutput::Fixed8
+    }
+}
+
+/// Kelvin per count of the synthetic radiometric output.
+pub const RADIOMETRIC_KELVIN_PER_COUNT: f64 = 0.01;
+
+/// Frame-to-frame smoothing of the synthetic automatic gain (weight of the previous range).
+pub const AGC_SMOOTHING: f64 = 0.7;
+
+/// The room temperature the layout's surfaces are built for, °C (walls 22, floor 21, ceiling
+/// 23.5, furniture 21–23).
+pub const LAYOUT_ROOM_TEMPERATURE: f64 = 22.0;
+
+/// Surfaces at or above this temperature (°C) are heat sources with their own temperature
+/// (the warm distractors' 48 °C radiator and 40 °C lamp) and do not follow the room.
+pub const HEAT_SOURCE: f64 = 38.0;
+
+/// Change of mean skin temperature per kelvin of room temperature (a modelling choice: skin
+/// runs about 31.5–32.5 °C in cool rooms and 34.5–35.5 °C in warm ones).
+pub const SKIN_PER_ROOM_KELVIN: f64 = 0.3;
+
+/// Move the room and its people from [`LAYOUT_ROOM_TEMPERATURE`] to `room` °C: every
+/// surface below [`HEAT_SOURCE`] shifts by the difference, skin by
+/// [`SKIN_PER_ROOM_KELVIN`] of it, and clothing keeps its share `f` of the skin-to-room
+/// difference (`t_cl = t_room + f (t_skin - t_room)`, the series-resistance picture of the
+/// clothing surface in ISO 7730's comfort model).
+pub fn move_room_temperature(layout: &mut Layout, people: &mut [PersonSpec], room: f64) {
+    let d = room - LAYOUT_ROOM_TEMPERATURE;
+    let shift = |t: &mut f64| {
+        if *t < HEAT_SOURCE {
+            *t += d;
+        }
+    };
+    for o in &mut layout.objects {
+        shift(&mut o.material.temperature);
+    }
+    for m in &mut layout.room_faces {
+        shift(&mut m.temperature);
+    }
+    let a0 = LAYOUT_ROOM_TEMPERATURE;
+    for p in people {
+        let skin0 = p.skin.temperature;
+        let skin = skin0 + SKIN_PER_ROOM_KELVIN * d;
+        for cloth in [&mut p.shirt, &mut p.trousers] {
+            let f = ((cloth.temperature - a0) / (skin0 - a0)).clamp(0.0, 1.0);
+            cloth.temperature = room + f * (skin - room);
+        }
+        p.skin.temperature = skin;
     }
 }
 
@@ -209,6 +282,12 @@ pub struct SequenceConfig {
     pub thermal_noise: f64,
     /// Depth model.
     pub depth: DepthModel,
+    /// What the thermal camera writes (default 8-bit over the fixed range).
+    #[serde(skip_serializing_if = "ThermalOutput::is_default")]
+    pub thermal_output: ThermalOutput,
+    /// Room temperature, °C (default: the layout's own, [`LAYOUT_ROOM_TEMPERATURE`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub room_temperature: Option<f64>,
 }
 
 /// Metres the loop preset walks past its start into a second lap, so that the keyframes of the
@@ -236,6 +315,8 @@ impl Default for SequenceConfig {
             thermal_blur: 0.9,
             thermal_noise: 0.05,
             depth: DepthModel::default(),
+            thermal_output: ThermalOutput::Fixed8,
+            room_temperature: None,
         }
     }
 }
@@ -259,6 +340,11 @@ impl SequenceConfig {
         let [a, b] = self.thermal_range;
         if !(a.is_finite() && b.is_finite() && b > a) {
             return bad(format!("thermal range {a}..{b} must be increasing"));
+        }
+        if let Some(t) = self.room_temperature {
+            if !(t.is_finite() && (0.0..=35.0).contains(&t)) {
+                return bad(format!("room temperature {t} °C must be in 0..=35"));
+            }
         }
         if !(self.timing.fps > 0.0 && self.timing.fps <= 200.0) {
             return bad(format!("fps {} must be in (0, 200]", self.timing.fps));
@@ -332,8 +418,8 @@ pub struct FrameImages {
     pub depth: DepthMmImage,
     /// Noise-free depth, millimetres (no range limits).
     pub depth_true: DepthMmImage,
-    /// Thermal image.
-    pub thermal: GrayImage,
+    /// Thermal image (8-bit grey, or 16-bit counts with radiometric output).
+    pub thermal: ThermalImage,
     /// True person mask in the depth frame (255 = person).
     pub mask: GrayImage,
     /// Noise-free colour of the surface each depth pixel sees (0 where invalid).
@@ -374,7 +460,15 @@ impl World {
     /// Build the world of a configuration.
     pub fn new(config: &SequenceConfig) -> Result<World> {
         config.validate()?;
-        let full = true_rig(config.rig, config.thermal_range, config.polarity);
+        let mut full = true_rig(config.rig, config.thermal_range, config.polarity);
+        if config.thermal_output == ThermalOutput::Radiometric16 {
+            if let Some(t) = full.thermal.as_mut() {
+                t.encoding = ThermalEncoding::Radiometric16 {
+                    kelvin_per_count: RADIOMETRIC_KELVIN_PER_COUNT,
+                    kelvin_offset: 0.0,
+                };
+            }
+        }
         let rig = scaled_rig(&full, config.scale);
         let Some(thermal) = rig.thermal else {
             return Err(SynthError::Config("the rig has no thermal camera".into()));
@@ -392,7 +486,7 @@ impl World {
         } else {
             [8.0, 6.0, 3.0]
         };
-        let layout = build_room(
+        let mut layout = build_room(
             &RoomSpec {
                 size,
                 warm_distractors: preset == Preset::WarmDistractors,
@@ -464,6 +558,9 @@ impl World {
                 }
             };
             people.push(person);
+        }
+        if let Some(room) = config.room_temperature {
+            move_room_temperature(&mut layout, &mut people, room);
         }
         let base = Point3::new(4.0, 1.8, 1.35);
         let north = FRAC_PI_2;
@@ -639,7 +736,74 @@ impl World {
         }
     }
 
-    /// The sensor images of a rendered frame.
+    /// The range an automatic-gain camera stretches frame `i` over: the measured span of
+    /// every frame up to `i`, smoothed with [`AGC_SMOOTHING`] (renders the thermal view of
+    /// those frames).
+    pub fn agc_ranges(&self) -> Vec<[f64; 2]> {
+        use rayon::prelude::*;
+        let spans: Vec<Option<[f64; 2]>> = (0..self.len())
+            .into_par_iter()
+            .map(|i| {
+                let st = self.stamps[i];
+                let render = self.rays[2].render(
+                    &self.scene_at(st.thermal),
+                    &self.world_from_thermal(st.thermal),
+                    Channels::THERMAL,
+                );
+                let temps = self.measured_thermal(&render, i);
+                temperature_span(&temps)
+            })
+            .collect();
+        let mut agc = AgcState::new(AGC_SMOOTHING);
+        let [lo, hi] = self.config.thermal_range;
+        spans
+            .into_iter()
+            .map(|s| agc.update(s.unwrap_or([lo, hi])))
+            .collect()
+    }
+
+    fn measured_thermal(&self, render: &CameraRender, i: usize) -> Vec<Option<f64>> {
+        let key = hash2(self.config.seed, i as u64);
+        measured_temperatures(
+            render,
+            self.thermal.temp_min,
+            self.config.thermal_blur * self.config.scale,
+            self.config.thermal_noise,
+            key,
+        )
+    }
+
+    /// The sensor images of a rendered frame. `agc_range`: the range an automatic-gain camera
+    /// stretches this frame over ([`World::agc_ranges`]); unused with other outputs.
+    pub fn images_with_agc(&self, r: &FrameRender, agc_range: Option<[f64; 2]>) -> FrameImages {
+        let mut images = self.images(r);
+        if self.config.thermal_output != ThermalOutput::Fixed8 {
+            let temps = self.measured_thermal(&r.thermal, r.index);
+            let (w, h) = (r.thermal.width, r.thermal.height);
+            images.thermal = match self.config.thermal_output {
+                ThermalOutput::Radiometric16 => ThermalImage::Counts16(radiometric_image(
+                    w,
+                    h,
+                    &temps,
+                    RADIOMETRIC_KELVIN_PER_COUNT,
+                    0.0,
+                )),
+                _ => {
+                    let [temp_min, temp_max] = agc_range.unwrap_or(self.config.thermal_range);
+                    let mapping = ThermalMapping {
+                        temp_min,
+                        temp_max,
+                        ..self.mapping()
+                    };
+                    ThermalImage::Grey8(grey_image(w, h, &temps, &mapping))
+                }
+            };
+        }
+        images
+    }
+
+    /// The sensor images of a rendered frame (the thermal image with the fixed 8-bit range;
+    /// see [`World::images_with_agc`] for the other outputs).
     pub fn images(&self, r: &FrameRender) -> FrameImages {
         let key = hash2(self.config.seed, r.index as u64);
         let mapping = self.mapping();
@@ -671,13 +835,18 @@ impl World {
             rgb: colour_image(&r.rgb, key, true),
             depth: self.config.depth.apply(d, key),
             depth_true: true_depth_mm(d),
-            thermal: thermal_image(
-                &r.thermal,
+            thermal: ThermalImage::Grey8(grey_image(
+                r.thermal.width,
+                r.thermal.height,
+                &measured_temperatures(
+                    &r.thermal,
+                    mapping.temp_min,
+                    self.config.thermal_blur * scale,
+                    self.config.thermal_noise,
+                    key,
+                ),
                 &mapping,
-                self.config.thermal_blur * scale,
-                self.config.thermal_noise,
-                key,
-            ),
+            )),
             mask,
             registered_rgb: reg_rgb,
             registered_rgb_valid: reg_rgb_valid,
