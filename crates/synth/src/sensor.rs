@@ -516,8 +516,9 @@ mod tests {
         let t = [Some(35.0), Some(-273.15), None, Some(1000.0)];
         let img = radiometric_image(4, 1, &t, 0.01, 0.0);
         assert_eq!(img.data, vec![30815, 0, 0, 65535]);
-        let img = radiometric_image(4, 1, &t, 0.1, 0.0);
-        assert_eq!(img.data[0], 3082);
+        // 0.1 K per count: 36.96 °C = 310.11 K = 3101.1 counts.
+        let img = radiometric_image(1, 1, &[Some(36.96)], 0.1, 0.0);
+        assert_eq!(img.data[0], 3101);
     }
 
     #[test]
