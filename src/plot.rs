@@ -36,7 +36,7 @@ pub struct ErrorSeries<'a> {
 }
 
 /// Make the compiled-in font plotters' "sans-serif" (once per process).
-pub(crate) fn register_font() -> Result<()> {
+pub fn register_font() -> Result<()> {
     static ONCE: Once = Once::new();
     let mut result = Ok(());
     ONCE.call_once(|| {

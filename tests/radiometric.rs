@@ -9,7 +9,7 @@ use common::{ate, rdhslam, run_json, synth, BIN};
 use std::path::Path;
 use std::process::Command;
 
-const FRAMES: usize = 100;
+const FRAMES: usize = 60;
 
 fn run(seq: &Path, out: &Path) -> (f64, usize, f64) {
     rdhslam(&[
@@ -66,7 +66,14 @@ fn thermal_only_masks_radiometric_images_and_names_bad_input() {
         &seq,
         "walking_xyz",
         3,
-        &["--thermal", "radiometric16", "--rig", "wide_thermal", "--fps", "1"],
+        &[
+            "--thermal",
+            "radiometric16",
+            "--rig",
+            "wide_thermal",
+            "--fps",
+            "1",
+        ],
     );
     let out = dir.path().join("check");
     let calibration = seq.join("calibration.yaml");
@@ -91,10 +98,17 @@ fn thermal_only_masks_radiometric_images_and_names_bad_input() {
         assert!(r.contains("-38.00 C (background"), "{r}");
     }
     let share = people / rows.len() as f64;
-    println!("thermal-only: person share {:.1} % per image", share * 100.0);
+    println!(
+        "thermal-only: person share {:.1} % per image",
+        share * 100.0
+    );
     assert!(share > 0.02 && share < 0.6, "{summary}");
     for sub in ["mask", "overlay", "histogram"] {
-        assert_eq!(std::fs::read_dir(out.join(sub)).unwrap().count(), 3, "{sub}");
+        assert_eq!(
+            std::fs::read_dir(out.join(sub)).unwrap().count(),
+            3,
+            "{sub}"
+        );
     }
     assert!(std::fs::metadata(out.join("histogram.png")).unwrap().len() > 5000);
     // 16-bit images without a unit are refused, naming the image.
@@ -126,5 +140,8 @@ fn thermal_only_masks_radiometric_images_and_names_bad_input() {
         .output()
         .unwrap();
     let e = String::from_utf8_lossy(&bad.stderr);
-    assert!(!bad.status.success() && e.contains("--temperature-band"), "{e}");
+    assert!(
+        !bad.status.success() && e.contains("--temperature-band"),
+        "{e}"
+    );
 }

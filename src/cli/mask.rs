@@ -151,10 +151,7 @@ pub fn band_text(band: &FrameBand) -> String {
         FrameBand::Auto(Some(low)) => format!("auto hotness {low}-255"),
         FrameBand::Auto(None) => "auto: no people".to_string(),
         FrameBand::Celsius { band, background } => match background {
-            Some(bg) => format!(
-                "{:.2}-{:.2} C (background {bg:.2} C)",
-                band[0], band[1]
-            ),
+            Some(bg) => format!("{:.2}-{:.2} C (background {bg:.2} C)", band[0], band[1]),
             None => format!("{:.2}-{:.2} C", band[0], band[1]),
         },
     }
@@ -216,9 +213,8 @@ pub fn run(args: &MaskArgs, quiet: bool) -> Result<()> {
         String::from("# human masks in the depth frame: 255 person, 0 static, 128 unknown\n");
     let mut overlay_list =
         String::from("# overlays: persons red, unknown (no thermal) blue-dark\n");
-    let mut summary = String::from(
-        "# timestamp covered_share person_pixels person_share components kept band\n",
-    );
+    let mut summary =
+        String::from("# timestamp covered_share person_pixels person_share components kept band\n");
     let mut frames = Vec::new();
     let (mut coverage, mut person_share) = (0.0, 0.0);
     for i in 0..n {

@@ -15,8 +15,8 @@ use rdh_core::calibration::RADIOMETRIC_DISPLAY_RANGE;
 use rdh_core::image::{DepthImage, GrayImage, Image, RgbImage};
 use rdh_core::sequence::{read_thermal, write_gray_png, write_rgb_png};
 use rdh_core::{
-    Distortion, PinholeCamera, Pose, RdhFrame, Rig, ThermalCamera, ThermalEncoding,
-    ThermalImage, ThermalPolarity,
+    Distortion, PinholeCamera, Pose, RdhFrame, Rig, ThermalCamera, ThermalEncoding, ThermalImage,
+    ThermalPolarity,
 };
 use rdh_mask::{FrameBand, HumanMask, Masker, PERSON};
 use std::fmt::Write as _;
@@ -31,7 +31,9 @@ fn images(folder: &Path) -> Result<Vec<PathBuf>> {
         .with_context(|| format!("{}: cannot list the thermal images", folder.display()))?;
     let mut out = Vec::new();
     for e in entries {
-        let p = e.with_context(|| format!("listing {}", folder.display()))?.path();
+        let p = e
+            .with_context(|| format!("listing {}", folder.display()))?
+            .path();
         let ext = p
             .extension()
             .map(|x| x.to_string_lossy().to_ascii_lowercase())
@@ -42,7 +44,10 @@ fn images(folder: &Path) -> Result<Vec<PathBuf>> {
     }
     out.sort();
     if out.is_empty() {
-        bail!("{}: no thermal images (.png, .tif, .tiff)", folder.display());
+        bail!(
+            "{}: no thermal images (.png, .tif, .tiff)",
+            folder.display()
+        );
     }
     Ok(out)
 }
@@ -99,7 +104,12 @@ fn camera(args: &MaskArgs) -> Result<ThermalCamera> {
 /// frame.
 fn thermal_rig(t: &ThermalCamera, (w, h): (usize, usize)) -> Rig {
     let f = w.max(1) as f64;
-    let cam = PinholeCamera::new(w, h, [f, f, w as f64 / 2.0, h as f64 / 2.0], Distortion::NONE);
+    let cam = PinholeCamera::new(
+        w,
+        h,
+        [f, f, w as f64 / 2.0, h as f64 / 2.0],
+        Distortion::NONE,
+    );
     Rig {
         depth: cam,
         depth_factor: 1000.0,
@@ -145,7 +155,7 @@ fn write_histogram(
     values: &Values,
     band: Option<[f64; 2]>,
 ) -> Result<()> {
-    crate::plot::register_font()?;
+    rdhslam::plot::register_font()?;
     let (width, height) = (900u32, 480u32);
     let mut buffer = vec![255u8; (width * height * 3) as usize];
     {

@@ -328,8 +328,18 @@ mod tests {
         let o = out.to_str().unwrap();
         let tiny = ["--frames", "1", "--scale", "0.1", "--preset", "static"];
         let w = Wrapper::try_parse_from(
-            [&["synth", o, "--thermal", "radiometric16", "--room-temperature", "28"][..], &tiny]
-                .concat(),
+            [
+                &[
+                    "synth",
+                    o,
+                    "--thermal",
+                    "radiometric16",
+                    "--room-temperature",
+                    "28",
+                ][..],
+                &tiny,
+            ]
+            .concat(),
         )
         .unwrap();
         run(&w.args, true).unwrap();
@@ -345,8 +355,18 @@ mod tests {
         let median = t.encoding.celsius_of_count(v[v.len() / 2]).unwrap();
         assert!((median - 28.0).abs() < 1.5, "median {median} °C");
         let w = Wrapper::try_parse_from(
-            [&["synth", o, "--thermal", "radiometric16", "--thermal-agc", "auto"][..], &tiny]
-                .concat(),
+            [
+                &[
+                    "synth",
+                    o,
+                    "--thermal",
+                    "radiometric16",
+                    "--thermal-agc",
+                    "auto",
+                ][..],
+                &tiny,
+            ]
+            .concat(),
         )
         .unwrap();
         assert!(run(&w.args, true).is_err());
@@ -360,7 +380,10 @@ mod tests {
             panic!("AGC video is 8-bit");
         };
         // Stretched over its own range: both grey ends are used.
-        let (lo, hi) = (img.data.iter().min().unwrap(), img.data.iter().max().unwrap());
+        let (lo, hi) = (
+            img.data.iter().min().unwrap(),
+            img.data.iter().max().unwrap(),
+        );
         assert!(*lo <= 3 && *hi >= 252, "{lo}..{hi}");
     }
 

@@ -332,7 +332,8 @@ impl Rig {
         let thermal = if present.iter().any(|p| *p) || any_encoding_key {
             let encoding = r.encoding()?;
             let missing = present.iter().zip(THERMAL_KEYS).find(|(p, key)| {
-                !**p && !(encoding.is_radiometric() && DISPLAY_KEYS.contains(key))
+                let optional = encoding.is_radiometric() && DISPLAY_KEYS.contains(key);
+                !**p && !optional
             });
             if let Some((_, key)) = missing {
                 return Err(CoreError::MissingKey {
@@ -652,25 +653,36 @@ mod tests {
         assert_eq!(t.grey_of(15.0), 255);
         assert_eq!(t.grey_of(40.0), 0);
         // ... but not for 8-bit ones.
-        let e = Rig::parse(&without(&Rig::paper().to_yaml().unwrap(), "thermal_temp_min"), Path::new("c.yaml")).unwrap_err();
+        let e = Rig::parse(
+            &without(&Rig::paper().to_yaml().unwrap(), "thermal_temp_min"),
+            Path::new("c.yaml"),
+        )
+        .unwrap_err();
         assert_eq!(e.to_string(), "c.yaml: missing key `thermal_temp_min`");
     }
 
     #[test]
     fn radiometric_without_a_unit_or_with_a_bad_one_is_an_error_naming_the_key() {
         let yaml = radiometric_yaml();
-        let e = Rig::parse(&without(&yaml, "thermal_kelvin_per_count"), Path::new("c.yaml"))
-            .unwrap_err()
-            .to_string();
+        let e = Rig::parse(
+            &without(&yaml, "thermal_kelvin_per_count"),
+            Path::new("c.yaml"),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.starts_with("c.yaml: key `thermal_kelvin_per_count`: missing"),
             "{e}"
         );
-        let negative = without(&yaml, "thermal_kelvin_per_count") + "thermal_kelvin_per_count: -1.\n";
+        let negative =
+            without(&yaml, "thermal_kelvin_per_count") + "thermal_kelvin_per_count: -1.\n";
         let e = Rig::parse(&negative, Path::new("c.yaml"))
-        .unwrap_err()
-        .to_string();
-        assert!(e.contains("`thermal_kelvin_per_count`: must be a positive"), "{e}");
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`thermal_kelvin_per_count`: must be a positive"),
+            "{e}"
+        );
         let e = Rig::parse(
             &yaml.replace("radiometric16", "radiometric14"),
             Path::new("c.yaml"),
@@ -678,13 +690,13 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("`thermal_encoding`: `radiometric14`"), "{e}");
-        let e = Rig::parse(
-            &without(&yaml, "thermal_encoding"),
-            Path::new("c.yaml"),
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(e.contains("`thermal_kelvin_per_count`: only applies"), "{e}");
+        let e = Rig::parse(&without(&yaml, "thermal_encoding"), Path::new("c.yaml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`thermal_kelvin_per_count`: only applies"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -233,7 +233,11 @@ impl Sequence {
         })?;
         let depth = read_depth_png(&files.depth)?;
         let rgb = read_rgb(&files.rgb)?;
-        let encoding = self.rig.as_ref().and_then(|r| r.thermal).map(|t| t.encoding);
+        let encoding = self
+            .rig
+            .as_ref()
+            .and_then(|r| r.thermal)
+            .map(|t| t.encoding);
         let thermal = files
             .thermal
             .as_deref()
@@ -513,10 +517,15 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with(&png.display().to_string()), "{e}");
-        assert!(e.contains("gives no unit") && e.contains("thermal_kelvin_per_count"), "{e}");
+        assert!(
+            e.contains("gives no unit") && e.contains("thermal_kelvin_per_count"),
+            "{e}"
+        );
         let grey = dir.path().join("t8.png");
         write_gray_png(&grey, &GrayImage::new(3, 2, 1)).unwrap();
-        let e = read_thermal(&grey, Some(radiometric)).unwrap_err().to_string();
+        let e = read_thermal(&grey, Some(radiometric))
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with(&grey.display().to_string()), "{e}");
         assert!(e.contains("8-bit") && e.contains("radiometric16"), "{e}");
         assert!(matches!(
@@ -525,8 +534,8 @@ mod tests {
         ));
         // 16-bit TIFF, as FLIR's tools export radiometric frames.
         let tiff = dir.path().join("t16.tiff");
-        let buffer = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(3, 2, counts.data.clone())
-            .unwrap();
+        let buffer =
+            image::ImageBuffer::<image::Luma<u16>, _>::from_raw(3, 2, counts.data.clone()).unwrap();
         buffer.save(&tiff).unwrap();
         assert_eq!(
             read_thermal(&tiff, Some(radiometric)).unwrap(),

@@ -101,7 +101,13 @@ fn run<M: Measurement>(c: &mut Criterion<M>, group: &str) {
             .collect();
         let counts = Image::from_vec(512, 424, 1, counts).unwrap();
         let mut masker = Masker::new(&radiometric, &MaskSettings::default()).unwrap();
-        assert!(masker.compute_radiometric(&f, &counts).unwrap().person_pixels > 0);
+        assert!(
+            masker
+                .compute_radiometric(&f, &counts)
+                .unwrap()
+                .person_pixels
+                > 0
+        );
         g.bench_function(name, |b| {
             b.iter(|| masker.compute_radiometric(&f, &counts).unwrap())
         });

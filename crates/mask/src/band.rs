@@ -210,7 +210,11 @@ pub(crate) fn opened_band_celsius(
     sc.temps.resize(n, cold);
     for (y, dst) in (roi.y..).zip(sc.temps.chunks_exact_mut(rw)) {
         let i = y * w + roi.x;
-        for ((d, &t), &c) in dst.iter_mut().zip(&celsius[i..i + rw]).zip(&valid[i..i + rw]) {
+        for ((d, &t), &c) in dst
+            .iter_mut()
+            .zip(&celsius[i..i + rw])
+            .zip(&valid[i..i + rw])
+        {
             *d = if c > 0 { t } else { cold };
         }
     }
@@ -257,7 +261,9 @@ pub(crate) fn opened_band_celsius(
                 let f = filtered.data_typed::<f32>()?;
                 for (dy, frow) in f.chunks_exact(part.w).enumerate() {
                     let k = (part.y + dy) * rw + part.x;
-                    let cells = band[k..k + part.w].iter_mut().zip(&undecided[k..k + part.w]);
+                    let cells = band[k..k + part.w]
+                        .iter_mut()
+                        .zip(&undecided[k..k + part.w]);
                     for ((b, &u), &t) in cells.zip(frow) {
                         if u != 0 {
                             *b = if inside(t) { 255 } else { 0 };

@@ -667,8 +667,12 @@ impl Masker {
             ));
         };
         let n = self.width * self.height;
-        if (counts.width, counts.height, counts.channels, counts.data.len())
-            != (self.width, self.height, 1, n)
+        if (
+            counts.width,
+            counts.height,
+            counts.channels,
+            counts.data.len(),
+        ) != (self.width, self.height, 1, n)
         {
             return Err(MaskError::Size {
                 image: "thermal counts",
@@ -680,7 +684,12 @@ impl Masker {
     }
 
     /// The band of an 8-bit frame: the automatic one, or the fixed table.
-    fn grey_band_of(&mut self, thermal: &[u8], valid: &[u8], roi: Rect) -> Result<FrameBand, MaskError> {
+    fn grey_band_of(
+        &mut self,
+        thermal: &[u8],
+        valid: &[u8],
+        roi: Rect,
+    ) -> Result<FrameBand, MaskError> {
         let Some(auto) = self.settings.auto_band else {
             let [lo, hi] = self.settings.grey_band;
             return Ok(FrameBand::Grey([lo, hi]));
@@ -699,7 +708,11 @@ impl Masker {
                 }
             }
         }
-        let need = if self.auto_present { auto.keep } else { auto.separation };
+        let need = if self.auto_present {
+            auto.keep
+        } else {
+            auto.separation
+        };
         let low = auto_low(&sc.hotness, need, &mut sc.otsu)?;
         self.auto_present = low.is_some();
         let cold_hot: fn(usize) -> usize = match self.polarity {
@@ -776,7 +789,9 @@ impl Masker {
         let mut person_pixels = 0;
         let mut frame_band = match counts {
             Some(_) => FrameBand::Celsius {
-                band: s.temperature_band.unwrap_or([s.person_band.lowest_low, s.person_band.high]),
+                band: s
+                    .temperature_band
+                    .unwrap_or([s.person_band.lowest_low, s.person_band.high]),
                 background: None,
             },
             None if s.auto_band.is_some() => FrameBand::Auto(None),
@@ -792,7 +807,9 @@ impl Masker {
                     sc.celsius.resize(n, 0.0);
                     for y in roi.y..roi.y + roi.h {
                         let i = y * w + roi.x;
-                        let cells = sc.celsius[i..i + roi.w].iter_mut().zip(&counts.data[i..i + roi.w]);
+                        let cells = sc.celsius[i..i + roi.w]
+                            .iter_mut()
+                            .zip(&counts.data[i..i + roi.w]);
                         for (t, &c) in cells {
                             *t = (c0 + k * c as f64) as f32;
                         }
@@ -933,7 +950,9 @@ fn auto_low(hotness: &[u8], need: f64, otsu: &mut Mat) -> Result<Option<u8>, Mas
     if separation < need {
         return Ok(None);
     }
-    Ok(Some((0.5 * (cold90 + warm10)).round().clamp(1.0, 255.0) as u8))
+    Ok(Some(
+        (0.5 * (cold90 + warm10)).round().clamp(1.0, 255.0) as u8
+    ))
 }
 
 /// Step 8: the person pixels of `sc.person` (frame-sized, all inside `person_box`) dilated
@@ -1053,7 +1072,10 @@ mod tests {
             ..MaskSettings::default()
         };
         let e = Masker::new(&Rig::paper(), &s).unwrap_err().to_string();
-        assert!(e.contains("temperature_band [30, 30]") && e.contains("low < high"), "{e}");
+        assert!(
+            e.contains("temperature_band [30, 30]") && e.contains("low < high"),
+            "{e}"
+        );
         let s = MaskSettings {
             person_band: PersonBand {
                 high: 20.0,

@@ -376,7 +376,10 @@ fn hot_objects_are_not_people_in_radiometric_images() {
         celsius.iou(),
         celsius.visible_iou()
     );
-    assert!(hot_in_view > 1000 * frames, "the hot objects must be in view");
+    assert!(
+        hot_in_view > 1000 * frames,
+        "the hot objects must be in view"
+    );
     // The °C band leaves them out whatever the camera; the grey band leaves them out on the
     // cameras whose range puts 40–48 °C outside [22, 95] (AGC, 20–45, 20–36 °C: it then
     // misses people instead) and masks the radiator on a 20–60 °C one ([22, 95] = 45.1–56.5 °C).

@@ -72,7 +72,11 @@ fn run<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     let mut raw16 = raw.clone();
     if let Some(rdh_core::ThermalImage::Grey8(g)) = &raw.thermal {
         let counts = g.data.iter().map(|v| 29315 + 10 * *v as u16).collect();
-        raw16.thermal = Some(rdh_core::image::Image::from_vec(g.width, g.height, 1, counts).unwrap().into());
+        raw16.thermal = Some(
+            rdh_core::image::Image::from_vec(g.width, g.height, 1, counts)
+                .unwrap()
+                .into(),
+        );
     }
     let mut reg = Registrar::new(&radiometric, &RegisterOptions::default()).unwrap();
     let mut out = reg.register(&raw16).unwrap();

@@ -692,7 +692,11 @@ mod tests {
         let mut depth = DepthMmImage::new(w, h, 1);
         for (i, d) in depth.data.iter_mut().enumerate() {
             let x = i % w;
-            *d = if i % 89 == 0 { 0 } else { 1800 + (x % 31) as u16 * 25 };
+            *d = if i % 89 == 0 {
+                0
+            } else {
+                1800 + (x % 31) as u16 * 25
+            };
         }
         let t = rig.thermal.unwrap().camera;
         let mut grey = GrayImage::new(t.width, t.height, 1);

@@ -264,8 +264,8 @@ pub fn write_sequence(
 ) -> Result<SequenceSummary> {
     let world = World::new(config)?;
     prepare_output(out, &IMAGE_DIRS, &TOP_FILES, overwrite)?;
-    let agc = (config.thermal_output == crate::world::ThermalOutput::Auto8)
-        .then(|| world.agc_ranges());
+    let agc =
+        (config.thermal_output == crate::world::ThermalOutput::Auto8).then(|| world.agc_ranges());
     let done = AtomicUsize::new(0);
     let per_frame: Vec<(String, f64, f64)> = (0..world.len())
         .into_par_iter()

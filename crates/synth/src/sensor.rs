@@ -531,7 +531,10 @@ mod tests {
         // A uniform view is not stretched below the minimum span.
         let mut flat = AgcState::new(0.0);
         assert_eq!(flat.update([22.0, 22.1]), [21.05, 23.05]);
-        assert_eq!(temperature_span(&[None, Some(3.0), Some(-1.0)]), Some([-1.0, 3.0]));
+        assert_eq!(
+            temperature_span(&[None, Some(3.0), Some(-1.0)]),
+            Some([-1.0, 3.0])
+        );
         assert_eq!(temperature_span(&[None]), None);
     }
 
