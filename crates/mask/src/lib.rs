@@ -18,8 +18,10 @@
 //!    [`MaskSettings::auto_band`], to a band chosen per frame from the thermal histogram for
 //!    8-bit video of unknown gain ([`AutoBand`]). Radiometric images
 //!    ([`Masker::compute_radiometric`]: registered 16-bit counts, `T = offset + k · count`)
-//!    are filtered and thresholded in °C, with the default [`PersonBand`] (a margin above the
-//!    scene's background up to 38 °C) or a fixed `temperature_band`.
+//!    are thresholded in °C, with the default [`PersonBand`] (a margin above the scene's
+//!    background up to 38 °C) or a fixed `temperature_band`; for the filter their
+//!    temperatures are spread over 8-bit levels around the band (0.065 K per level for the
+//!    default band).
 //! 4. **Erode then dilate** (opening; OpenCV, rectangular kernels), restricted to covered pixels.
 //! 5. **Components** (OpenCV `connectedComponentsWithStats`, 8-connected); those smaller than
 //!    [`MaskSettings::min_area`] pixels are dropped.
@@ -461,8 +463,10 @@ struct Scratch {
     person: Vec<u8>,
     /// Depths of each component's thermal pixels.
     depths: Vec<Vec<f32>>,
-    /// Temperatures per depth pixel (radiometric frames), °C.
-    celsius: Vec<f32>,
+    /// Quantised temperatures per depth pixel (radiometric frames, inside the thermal ROI).
+    levels: Vec<u8>,
+    /// The level of every radiometric count for this frame's band.
+    level_of: Vec<u8>,
     /// Histogram of covered temperatures (background estimate).
     bins: Vec<u32>,
     hotness: Vec<u8>,
@@ -725,8 +729,15 @@ impl Masker {
         Ok(FrameBand::Auto(low))
     }
 
-    /// The °C band of a radiometric frame (`celsius` over the frame, valid where `valid`).
-    fn celsius_band_of(&mut self, valid: &[u8], roi: Rect) -> FrameBand {
+    /// The °C band of a radiometric frame (`counts`, °C = `c0 + k · count`, valid where
+    /// `valid`).
+    fn celsius_band_of(
+        &mut self,
+        counts: &[u16],
+        [k, c0]: [f32; 2],
+        valid: &[u8],
+        roi: Rect,
+    ) -> FrameBand {
         if let Some(band) = self.settings.temperature_band {
             return FrameBand::Celsius {
                 band,
@@ -741,12 +752,16 @@ impl Masker {
         sc.bins.clear();
         sc.bins.resize(HIST_BINS, 0);
         let mut total = 0usize;
-        for y in roi.y..roi.y + roi.h {
+        // Every second pixel of every second row: the percentile of a room does not need
+        // more.
+        for y in (roi.y..roi.y + roi.h).step_by(2) {
             let i = y * w + roi.x;
-            for (&t, &c) in sc.celsius[i..i + roi.w].iter().zip(&valid[i..i + roi.w]) {
+            let cells = counts[i..i + roi.w].iter().zip(&valid[i..i + roi.w]);
+            for (&count, &c) in cells.step_by(2) {
                 if c > 0 {
-                    let k = ((t - HIST_LOW) / HIST_BIN).clamp(0.0, (HIST_BINS - 1) as f32);
-                    sc.bins[k as usize] += 1;
+                    let t = c0 + k * count as f32;
+                    let b = ((t - HIST_LOW) / HIST_BIN).clamp(0.0, (HIST_BINS - 1) as f32);
+                    sc.bins[b as usize] += 1;
                     total += 1;
                 }
             }
@@ -802,30 +817,51 @@ impl Masker {
             // 2–4. Bilateral filter, band and opening, on the ROI only.
             match counts {
                 Some((counts, (k, c0))) => {
-                    let sc = &mut self.scratch;
-                    sc.celsius.clear();
-                    sc.celsius.resize(n, 0.0);
-                    for y in roi.y..roi.y + roi.h {
-                        let i = y * w + roi.x;
-                        let cells = sc.celsius[i..i + roi.w]
-                            .iter_mut()
-                            .zip(&counts.data[i..i + roi.w]);
-                        for (t, &c) in cells {
-                            *t = (c0 + k * c as f64) as f32;
-                        }
-                    }
-                    frame_band = self.celsius_band_of(valid, roi);
-                    let FrameBand::Celsius { band: [lo, hi], .. } = frame_band else {
+                    let scale = [k as f32, c0 as f32];
+                    frame_band = self.celsius_band_of(&counts.data, scale, valid, roi);
+                    let FrameBand::Celsius { band, .. } = frame_band else {
                         return Err(MaskError::Settings("internal: band kind".into()));
                     };
+                    let q = Quantiser::new(band);
                     let sc = &mut self.scratch;
-                    band::opened_band_celsius(
-                        &sc.celsius,
+                    // A table over the counts between levels 1 and 255 (others clamp to
+                    // them): one conversion per count instead of one per pixel, since rounding
+                    // does not vectorise.
+                    let count_of = |t: f32| ((t - scale[1]) / scale[0]).clamp(0.0, 65535.0);
+                    let c_lo = count_of(q.base - q.step) as u16;
+                    let c_hi = (count_of(q.base + 255.0 * q.step).ceil() as u16).max(c_lo);
+                    sc.level_of.clear();
+                    sc.level_of
+                        .extend((c_lo..=c_hi).map(|c| q.level(scale[1] + scale[0] * c as f32)));
+                    sc.levels.resize(n, 0);
+                    let table = &sc.level_of[..];
+                    for y in roi.y..roi.y + roi.h {
+                        let i = y * w + roi.x;
+                        let cells = sc.levels[i..i + roi.w]
+                            .iter_mut()
+                            .zip(&counts.data[i..i + roi.w]);
+                        for (g, &c) in cells {
+                            let k = (c.clamp(c_lo, c_hi) - c_lo) as usize;
+                            *g = table.get(k).copied().unwrap_or(255);
+                        }
+                    }
+                    let mut in_band = [false; 256];
+                    let (a, b) = (q.level(band[0] as f32), q.level(band[1] as f32));
+                    for (g, v) in in_band.iter_mut().enumerate() {
+                        *v = (a as usize..=b as usize).contains(&g);
+                    }
+                    let s16 = MaskSettings {
+                        bilateral_sigma_color: s.bilateral_sigma_kelvin / q.step as f64,
+                        ..s
+                    };
+                    band::opened_band(
+                        &sc.levels,
                         valid,
                         w,
                         roi,
-                        &s,
-                        [lo as f32, hi as f32],
+                        &s16,
+                        &in_band,
+                        0,
                         &mut sc.band,
                         &mut sc.opened,
                     )?;
@@ -872,6 +908,38 @@ impl Masker {
             unknown_policy: s.unknown_policy,
             band: frame_band,
         })
+    }
+}
+
+/// Temperatures as 8-bit levels for the filter and the band: the band and a margin around it
+/// spread over levels 1–255 (0 is left for uncovered pixels, colder than everything).
+///
+/// OpenCV's bilateral filter has a fixed range table for 8-bit images; for floats it builds
+/// one per call (4096 exponentials) and reads past it at the borders of sub-matrices, so the
+/// filter runs on levels. A level is `(high − low + 3.5 K) / 254`, 0.065 K for the default
+/// band at 22 °C: finer than the noise of radiometric cameras (FLIR T1040: < 0.02 K NETD at
+/// 30 °C, but 0.05–0.1 K for most). Values more than 2.5 K below the band or 1 K above it
+/// are clamped, which the filter's range kernel (σ 1.25 K) weighs at most 13 % as much as a
+/// neighbour at the band edge.
+#[derive(Debug, Clone, Copy)]
+struct Quantiser {
+    /// °C of level 1.
+    base: f32,
+    /// Kelvin per level.
+    step: f32,
+}
+
+impl Quantiser {
+    fn new([lo, hi]: [f64; 2]) -> Quantiser {
+        let base = lo - 2.5;
+        Quantiser {
+            base: base as f32,
+            step: ((hi + 1.0 - base) / 254.0) as f32,
+        }
+    }
+
+    fn level(&self, celsius: f32) -> u8 {
+        (1.0 + ((celsius - self.base) / self.step).round()).clamp(1.0, 255.0) as u8
     }
 }
 
