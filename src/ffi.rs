@@ -412,6 +412,27 @@ mod bridge {
         ms_bundle_adjustment: f64,
     }
 
+    /// One local bundle adjustment.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct LocalBaRecord {
+        /// Tracked-frame index of the keyframe that started it.
+        frame_index: i64,
+        /// Keyframes whose poses moved (the new one included).
+        window: i32,
+        /// Keyframes held fixed (observers of the window's points outside it).
+        fixed: i32,
+        /// Points adjusted.
+        points: i32,
+        /// Observations in the problem.
+        observations: i32,
+        /// Gathering, solving and writing back, ms.
+        ms: f64,
+        /// Stopped early because a new keyframe arrived (threaded mode).
+        aborted: bool,
+        /// Dropped because a loop correction moved the map meanwhile (threaded mode).
+        discarded: bool,
+    }
+
     /// Summary of a place-recognition vocabulary.
     #[derive(Clone, Copy, Debug, PartialEq, Eq)]
     struct VocabularyInfo {
@@ -534,6 +555,8 @@ mod bridge {
         fn keyframe_trajectory(self: &SlamSystem) -> Vec<SlamPose>;
         /// Local mapping counters.
         fn mapping_counters(self: &SlamSystem) -> MappingCounters;
+        /// Every local bundle adjustment so far, in order.
+        fn local_ba_records(self: &SlamSystem) -> Vec<LocalBaRecord>;
         /// The keypoints of the last frame given to `track` and what tracking made of each.
         fn last_frame_keypoints(self: &SlamSystem) -> Vec<TrackedKeypoint>;
     }
@@ -794,7 +817,7 @@ mod bridge {
         fn read_octomap_info(path: &str) -> Result<OctomapInfo>;
     }
 
-    // --- Map files (issue #7): the sparse map saved and loaded (cpp/include/rdh/map/map_io.h).
+    // --- Map files: the sparse map saved and loaded (cpp/include/rdh/map/map_io.h).
     // C++ turns the map into bytes and back; Rust reads and writes the file (atomically).
     unsafe extern "C++" {
         include!("rdh/ffi/system.h");
@@ -811,7 +834,7 @@ mod bridge {
         ) -> Result<()>;
     }
 
-    // ---- Loop closing (issue #7): settings, events, counters and checks of its parts. ----
+    // ---- Loop closing: settings, events, counters and checks of its parts. ----
 
     /// Loop closing settings (see `cpp/include/rdh/loop/loop_closing.h`).
     #[derive(Clone, Copy, Debug, PartialEq)]

@@ -40,10 +40,10 @@ pub use pose::{
     PoseObservation, PoseOptimSettings,
 };
 pub use system::{
-    FrameStats, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint, TrackingMethod,
-    TrackingState,
+    FrameStats, LocalBaRecord, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint,
+    TrackingMethod, TrackingState,
 };
-// Loop closing (issue #7).
+// Loop closing.
 pub use system::{
     check_pose_graph_jacobian, fit_loop_transform, LoopClosingSettings, LoopCounters, LoopEvent,
     LoopTransform, PoseGraphJacobianCheck,

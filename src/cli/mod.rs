@@ -1,8 +1,11 @@
 //! The `rdhslam` command line: one module per subcommand.
 
+pub mod bag;
 pub mod bench;
+pub mod bench_length;
 pub mod calibrate;
 pub mod eval;
+pub mod import;
 pub mod map;
 pub mod mask;
 pub mod mask_thermal;
@@ -50,6 +53,12 @@ pub enum Command {
     /// local mapping on static features; writes CameraTrajectory.txt, KeyFrameTrajectory.txt
     /// and run.json.
     Run(run::RunArgs),
+    /// Write a recorded ROS bag (ROS 1 .bag, ROS 2 .mcap/.db3 or bag folder) as a sequence
+    /// folder, optionally with a calibration skeleton from its CameraInfo messages.
+    Import(import::ImportArgs),
+    /// Recorded ROS bags: list what one holds (`bag info`), or read and decode every frame
+    /// without tracking (`bag frames`: counts, speed, peak memory).
+    Bag(bag::BagArgs),
     /// Register each frame's RGB and thermal images into the depth camera's frame (RDH frames:
     /// registered colour, thermal, validity masks, depth).
     Register(register::RegisterArgs),
@@ -63,6 +72,10 @@ pub enum Command {
     /// mask (plus an optional real sequence); prints and writes a markdown table of ATE, RPE,
     /// tracked frames, the dense map's ghost share, tracking time and pipeline speed.
     Bench(bench::BenchArgs),
+    /// How a run's cost grows with its length: the same sequence on its first N frames for
+    /// several N, each in its own process; prints wall and CPU time, keyframes, local-BA window
+    /// sizes, local-mapping time per frame early and late, peak memory and ATE per length.
+    BenchLength(bench_length::BenchLengthArgs),
     /// Place-recognition vocabularies (DBoW2 text format, as ORB-SLAM2's ORBvoc.txt): train
     /// one from images, or describe one.
     Vocab(vocab::VocabArgs),
@@ -104,7 +117,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mask(args) => mask::run(&args, cli.quiet),
         Command::Map(args) => map::run(&args, cli.quiet),
         Command::Run(args) => run::run(&args, cli.quiet),
+        Command::Import(args) => import::run(&args, cli.quiet),
+        Command::Bag(args) => bag::run(&args, cli.quiet),
         Command::Bench(args) => bench::run(&args, cli.quiet),
+        Command::BenchLength(args) => bench_length::bench_length(&args),
         Command::Vocab(args) => vocab::run(&args, cli.quiet),
     }
 }

@@ -2,7 +2,9 @@
 //! camera-to-world, the names ORB-SLAM2 uses) and `run.json` (settings, tracking states and
 //! counts per frame, local-mapping counters, median and mean time per stage, and a `dense`
 //! section: settings, points after each stage, file sizes, time per stage) and the dense map
-//! (`map.ply`, `map.pcd`, `map.ot`, `map.bt`, see [`super::dense`]). Each file is written to a
+//! (`map.ply`, `map.pcd`, `map.ot`, `map.bt`, see [`super::dense`]); for a bag, a `bag` section
+//! (messages, frames, paired and unpaired messages per stream, damage) and the topics read
+//! (`input_topics`). Each file is written to a
 //! temporary name and renamed.
 
 use super::{FrameRecord, RunConfig, RunOutput};
@@ -35,6 +37,27 @@ fn stage(frames: &[FrameRecord], f: impl Fn(&FrameRecord) -> f64) -> Value {
     json!({ "median_ms": median, "mean_ms": mean })
 }
 
+/// The local bundle adjustments: the largest and median window, fixed set and observations,
+/// the mean time, and every adjustment.
+fn local_ba_json(records: &[crate::slam::LocalBaRecord]) -> Value {
+    let summary = |f: &dyn Fn(&crate::slam::LocalBaRecord) -> f64| {
+        let values: Vec<f64> = records.iter().map(f).collect();
+        let (median, mean) = median_mean(&values);
+        let max = values.iter().copied().fold(0.0, f64::max);
+        json!({ "median": median, "mean": mean, "max": max })
+    };
+    json!({
+        "count": records.len(),
+        "aborted": records.iter().filter(|r| r.aborted).count(),
+        "discarded": records.iter().filter(|r| r.discarded).count(),
+        "window": summary(&|r| f64::from(r.window)),
+        "fixed": summary(&|r| f64::from(r.fixed)),
+        "observations": summary(&|r| f64::from(r.observations)),
+        "ms": summary(&|r| r.ms),
+        "records": records,
+    })
+}
+
 /// The run.json document.
 pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
     let frames = &output.frames;
@@ -51,6 +74,13 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
         .collect();
     json!({
         "sequence": config.sequence.display().to_string(),
+        "input_topics": output.bag.as_ref().map(|_| json!({
+            "rgb": config.bag.topics.rgb,
+            "depth": config.bag.topics.depth,
+            "thermal": config.bag.topics.thermal,
+            "thermal_kelvin_per_count": config.bag.thermal_kelvin_per_count,
+        })),
+        "bag": output.bag,
         "calibration": output.calibration.display().to_string(),
         "mask": match &config.mask {
             super::MaskSource::None => "none".to_owned(),
@@ -71,11 +101,13 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
         "keyframes_in_map": output.keyframe_trajectory.len(),
         "map_points": frames.last().map_or(0, |f| f.slam.n_map_points),
         "local_mapping": output.mapping,
+        "local_ba": local_ba_json(&output.local_ba),
         "loop_closing": {
             "enabled": config.settings.loop_closing,
             "counters": output.loop_counters,
             "loops": output.loop_events,
         },
+        "resources": super::resources::process_resources(),
         "timing": {
             "wall_s": wall_s,
             "load": stage(frames, |f| f.times.ms_load),

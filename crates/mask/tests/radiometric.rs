@@ -164,6 +164,8 @@ impl Score {
     }
 }
 
+// One index walks five images of the same size side by side.
+#[allow(clippy::needless_range_loop)]
 fn score(r: &Rendered, masks: &[HumanMask]) -> Score {
     let mut s = Score::default();
     let truths = r.truth.iter().zip(&r.visible).zip(&r.hot);
