@@ -36,7 +36,8 @@
 //! guessed value). A rig without a thermal camera gives an all-zero thermal image and
 //! validity. When the colour camera *is* the depth camera (identity extrinsics, same
 //! intrinsics, distortion and size, as in 7-Scenes' registered data), colour is copied pixel
-//! for pixel with no resampling and no occlusion test.
+//! for pixel with no resampling and no occlusion test, and is valid also where depth is
+//! missing: that colour needs no depth to be placed.
 //!
 //! Assumptions: the three images are taken at the same instant (moving people are where the
 //! depth camera saw them); depth is the distance along the depth camera's optical axis.
@@ -451,22 +452,12 @@ impl Registrar {
             .occlusion
             .then_some((o.occlusion_tolerance, o.occlusion_tolerance_rel));
         if self.rgb.identity {
-            // Pixel for pixel the depth camera: copy where there is depth.
-            let pixels = out
-                .rgb
-                .data
-                .chunks_exact_mut(3)
-                .zip(raw.rgb.data.chunks_exact(3));
-            let rest = out.rgb_valid.data.iter_mut().zip(&out.depth.data);
-            for ((o, p), (ok, &z)) in pixels.zip(rest) {
-                if z > 0.0 {
-                    o.copy_from_slice(p);
-                    *ok = 255;
-                } else {
-                    o.fill(0);
-                    *ok = 0;
-                }
-            }
+            // Pixel for pixel the depth camera: the colour of a depth hole is known without
+            // its depth. Kinect holes sit on the edges of objects, where the corners are;
+            // blanking them would take a third of the keypoints that ORB-SLAM keeps as
+            // monocular features.
+            out.rgb.data.copy_from_slice(&raw.rgb.data);
+            out.rgb_valid.data.fill(255);
         } else {
             self.rgb.project_all(&out.depth.data, w, o.occlusion);
             self.rgb.sample::<3>(

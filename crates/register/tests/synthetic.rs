@@ -487,16 +487,11 @@ fn same_camera_rig_copies_colour_pixel_for_pixel() {
         thermal: None,
     };
     let f = register_frame(&rig, &raw, &RegisterOptions::default()).unwrap();
+    // The colour of a depth hole needs no depth to be placed: it is kept, and valid.
+    assert_eq!(f.rgb.data, rgb.data);
     for i in 0..640 * 480 {
-        let valid = i % 5 >= 2;
-        assert_eq!(f.rgb_valid.data[i] > 0, valid, "pixel {i}");
-        let expect: &[u8] = if valid {
-            &rgb.data[3 * i..3 * i + 3]
-        } else {
-            &[0, 0, 0]
-        };
-        assert_eq!(&f.rgb.data[3 * i..3 * i + 3], expect);
-        assert_eq!(f.depth.data[i] > 0.0, valid);
+        assert_eq!(f.rgb_valid.data[i], 255, "pixel {i}");
+        assert_eq!(f.depth.data[i] > 0.0, i % 5 >= 2, "pixel {i}");
     }
 }
 
@@ -518,7 +513,7 @@ fn registers_the_real_7scenes_frames() {
             .filter(|d| **d > 0 && **d < 65535)
             .count();
         println!("7-Scenes frame {i}: {valid} valid colour pixels, {depth} with depth");
-        assert_eq!(valid, depth);
-        assert!(valid > 640 * 480 / 2);
+        assert_eq!(valid, 640 * 480);
+        assert!(depth > 640 * 480 / 2);
     }
 }
