@@ -179,7 +179,7 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("crowded");
     let s = seq.to_str().unwrap();
-    synth(&seq, "crowded", 60, &["--rig", "wide_thermal"]);
+    synth(&seq, "crowded", 90, &["--rig", "wide_thermal"]);
     let masked = dir.path().join("masked");
     let plain = dir.path().join("plain");
     rdhslam(&["run", s, masked.to_str().unwrap(), "--deterministic", "-q"]);
@@ -317,7 +317,7 @@ fn free_space_check_keeps_walkers_outside_the_thermal_view_out_of_the_map() {
     // them) keeps them out of the dense map.
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("walking");
-    synth(&seq, "walking_xyz", 90, &["--rig", "paper"]);
+    synth(&seq, "walking_xyz", 100, &["--rig", "paper"]);
     let plain = dir.path().join("unchecked");
     rdhslam(&[
         "run",

@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{ate, rdhslam, run_json, synth};
+use common::{ate, rdhslam_concurrently, run_json, synth};
 
 /// Frames of the rendered walk (30 fps).
 const FRAMES: usize = 600;
@@ -25,14 +25,14 @@ fn loop_preset_loop_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     let s = seq.to_str().unwrap();
     let (with, without) = (dir.path().join("with"), dir.path().join("without"));
     let common = ["--deterministic", "--no-map", "-q"];
-    rdhslam(&[&["run", s, with.to_str().unwrap()][..], &common].concat());
-    rdhslam(
+    rdhslam_concurrently(&[
+        &[&["run", s, with.to_str().unwrap()][..], &common].concat(),
         &[
             &["run", s, without.to_str().unwrap(), "--no-loop-closing"][..],
             &common,
         ]
         .concat(),
-    );
+    ]);
     let j = run_json(&with);
     let lc = &j["loop_closing"];
     println!("loop closing counters: {}", lc["counters"]);

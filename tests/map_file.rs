@@ -41,7 +41,7 @@ fn keyframes_made(run: &serde_json::Value) -> usize {
 
 #[test]
 fn saved_map_reloads_and_localises_within_10_percent_of_the_original_ate() {
-    const FRAMES: usize = 80;
+    const FRAMES: usize = 100;
     let dir = tempfile::tempdir().unwrap();
     let seq = dir.path().join("static");
     synth(&seq, "static", FRAMES, &[]);

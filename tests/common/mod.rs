@@ -58,17 +58,116 @@ pub fn rdhslam(args: &[&str]) -> std::process::Output {
     out
 }
 
+/// Run several CLI invocations at once (deterministic runs are single-threaded: two of them
+/// use two cores); any failure fails the test with that run's error.
+pub fn rdhslam_concurrently(runs: &[&[&str]]) {
+    let children: Vec<_> = runs
+        .iter()
+        .map(|args| {
+            let child = std::process::Command::new(BIN)
+                .args(*args)
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            (args, child)
+        })
+        .collect();
+    for (args, child) in children {
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "rdhslam {args:?} failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
 /// Render `frames` frames of a synthetic preset into `dir` (`rdhslam synth`), plus `extra`
 /// arguments (a rig, a frame rate).
+///
+/// Rendering is most of an end-to-end test's CPU time, and several tests render the same
+/// sequence: a render is kept under the target folder, keyed by its arguments and by the CLI
+/// binary (a rebuilt binary renders afresh), and copied into `dir` for every later caller. A
+/// copy, not links: tests damage their sequences on purpose.
 pub fn synth(dir: &std::path::Path, preset: &str, frames: usize, extra: &[&str]) {
-    let (d, n) = (dir.to_str().unwrap(), frames.to_string());
-    rdhslam(
-        &[
-            &["synth", d, "--preset", preset, "--frames", &n, "-q"][..],
-            extra,
-        ]
-        .concat(),
-    );
+    let n = frames.to_string();
+    let args: Vec<&str> = [&["--preset", preset, "--frames", &n][..], extra].concat();
+    let cached = synth_cache(&args);
+    copy_tree(&cached, dir);
+}
+
+/// The rendered sequence of `synth ARGS`, rendered on first use.
+fn synth_cache(args: &[&str]) -> std::path::PathBuf {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    static KEYS: OnceLock<Mutex<HashMap<String, Arc<Mutex<()>>>>> = OnceLock::new();
+    let meta = std::fs::metadata(BIN).unwrap();
+    let built = meta
+        .modified()
+        .unwrap()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap();
+    let stamp = format!("{}-{}", meta.len(), built.as_nanos());
+    let root = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("synth-cache");
+    let key: String = args
+        .join("_")
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let dir = root.join(&stamp).join(&key);
+    // One render per key in this process; other keys render in parallel.
+    let lock = KEYS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap()
+        .entry(key)
+        .or_default()
+        .clone();
+    let _held = lock.lock().unwrap();
+    if dir.join(".complete").exists() {
+        return dir;
+    }
+    // Renders of older binaries are stale.
+    if let Ok(entries) = std::fs::read_dir(&root) {
+        for e in entries.flatten() {
+            if e.file_name() != std::ffi::OsStr::new(&stamp) {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
+    std::fs::create_dir_all(root.join(&stamp)).unwrap();
+    let partial = dir.with_extension(format!("partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&partial);
+    let out = partial.to_str().unwrap();
+    rdhslam(&[&["synth", out][..], args, &["-q"]].concat());
+    std::fs::write(partial.join(".complete"), b"").unwrap();
+    // Another test binary may have finished the same render meanwhile: either copy is whole.
+    if std::fs::rename(&partial, &dir).is_err() {
+        let _ = std::fs::remove_dir_all(&partial);
+    }
+    assert!(dir.join(".complete").exists(), "{}", dir.display());
+    dir
+}
+
+/// Copy the folder `from` to `to` (which must not exist yet), leaving out the cache's marker.
+fn copy_tree(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &target);
+        } else if e.file_name() != ".complete" {
+            std::fs::copy(e.path(), &target).unwrap();
+        }
+    }
 }
 
 /// The run.json a run wrote into `out`.
