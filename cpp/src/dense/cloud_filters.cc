@@ -40,7 +40,9 @@ ColorCloud empty_like(const ColorCloud& cloud) {
 }
 
 // The voxel index of one coordinate exactly as pcl::VoxelGrid computes it (float arithmetic).
-float pcl_cell(float coordinate, float inverse_leaf) { return std::floor(coordinate * inverse_leaf); }
+float pcl_cell(float coordinate, float inverse_leaf) {
+  return std::floor(coordinate * inverse_leaf);
+}
 
 // Voxel-index bounds of a subset of the cloud, plus PCL's own overflow estimate for it.
 struct CellBounds {
@@ -132,21 +134,24 @@ void voxel_filter_chunked(const ColorCloud::ConstPtr& cloud, pcl::IndicesPtr ind
 ColorCloud statistical_outlier_filter(const ColorCloud::ConstPtr& cloud, std::size_t k,
                                       double stddev_mul) {
   if (!cloud) throw std::invalid_argument("statistical outlier filter: no input cloud");
-  if (k < 1) throw std::invalid_argument("statistical outlier filter: k must be at least 1 (got 0)");
+  if (k < 1)
+    throw std::invalid_argument("statistical outlier filter: k must be at least 1 (got 0)");
   // PCL searches k + 1 neighbours in an int.
   if (k >= static_cast<std::size_t>(std::numeric_limits<int>::max())) {
     throw std::invalid_argument("statistical outlier filter: k = " + std::to_string(k) +
                                 " is too large");
   }
   if (!std::isfinite(stddev_mul)) {
-    throw std::invalid_argument("statistical outlier filter: stddev multiplier must be finite (got " +
-                                std::to_string(stddev_mul) + ")");
+    throw std::invalid_argument(
+        "statistical outlier filter: stddev multiplier must be finite (got " +
+        std::to_string(stddev_mul) + ")");
   }
   if (cloud->empty()) return empty_like(*cloud);
   if (cloud->size() <= k) {
     // PCL reads past its neighbour arrays when fewer than k + 1 points exist.
-    throw std::invalid_argument("statistical outlier filter: needs more than k = " + std::to_string(k) +
-                                " points, got " + std::to_string(cloud->size()));
+    throw std::invalid_argument(
+        "statistical outlier filter: needs more than k = " + std::to_string(k) + " points, got " +
+        std::to_string(cloud->size()));
   }
   check_finite_points(*cloud);
 

@@ -112,13 +112,14 @@ void write_file(const std::string& path, const char* what, Fill&& fill) {
     throw std::runtime_error("cannot open " + quoted(path) + " for writing" + errno_text());
   }
   if (!fill(file)) {
-    throw std::runtime_error(std::string("OctoMap failed to write the ") + what + " to " + quoted(path));
+    throw std::runtime_error(std::string("OctoMap failed to write the ") + what + " to " +
+                             quoted(path));
   }
   file.flush();
   file.close();
   if (file.fail()) {
-    throw std::runtime_error(std::string("error while writing the ") + what + " to " + quoted(path) +
-                             errno_text());
+    throw std::runtime_error(std::string("error while writing the ") + what + " to " +
+                             quoted(path) + errno_text());
   }
 }
 
@@ -155,9 +156,8 @@ FileHeader parse_header(const std::string& bytes, const std::string& path) {
   } else if (first_line.compare(0, kOtHeader.size(), kOtHeader) == 0) {
     h.binary = false;
   } else {
-    throw std::runtime_error(quoted(path) +
-                             " is not an OctoMap file (its first line is neither '" + kOtHeader +
-                             "' nor '" + kBtHeader + "')");
+    throw std::runtime_error(quoted(path) + " is not an OctoMap file (its first line is neither '" +
+                             kOtHeader + "' nor '" + kBtHeader + "')");
   }
   std::istringstream s(bytes);
   std::string line;
@@ -323,8 +323,8 @@ void ColorOctomapBuilder::insert_scan(const ColorCloud& cloud, const std::array<
   }
   if (std::isnan(max_range) || max_range == 0.0 || (max_range > 0.0 && std::isinf(max_range))) {
     std::ostringstream msg;
-    msg << "octomap: max range must be finite and > 0, or negative for unlimited (got "
-        << max_range << ")";
+    msg << "octomap: max range must be finite and > 0, or negative for unlimited (got " << max_range
+        << ")";
     throw std::invalid_argument(msg.str());
   }
   check_batch(cloud);
@@ -390,8 +390,8 @@ void ColorOctomapBuilder::write_bt(const std::string& path) {
   write_file(path, "binary OcTree", [&occupancy](std::ostream& s) {
     s << "# Octomap OcTree binary file\n"
       << "# (feel free to add / change comments, but leave the first line as it is!)\n#\n"
-      << "id " << occupancy.getTreeType() << "\nsize " << occupancy.size()
-      << "\nres " << occupancy.getResolution() << "\ndata\n";
+      << "id " << occupancy.getTreeType() << "\nsize " << occupancy.size() << "\nres "
+      << occupancy.getResolution() << "\ndata\n";
     occupancy.writeBinaryData(s);
     return static_cast<bool>(s);
   });

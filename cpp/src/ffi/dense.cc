@@ -96,9 +96,8 @@ CloudBuffers statistical_outlier_filter(rust::Slice<const float> xyz,
 
 CloudBuffers voxel_filter(rust::Slice<const float> xyz, rust::Slice<const std::uint8_t> rgb,
                           double leaf) {
-  return guarded("voxel_filter", [&] {
-    return to_buffers(rdh::dense::voxel_filter(to_cloud(xyz, rgb), leaf));
-  });
+  return guarded("voxel_filter",
+                 [&] { return to_buffers(rdh::dense::voxel_filter(to_cloud(xyz, rgb), leaf)); });
 }
 
 OctomapBuilder::OctomapBuilder(double resolution)

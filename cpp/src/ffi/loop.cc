@@ -72,8 +72,7 @@ LoopCounters loop_counters(const SlamSystem& system) {
   return c;
 }
 
-PoseGraphJacobianCheck check_pose_graph_jacobian(const PoseVector& pose_i,
-                                                 const PoseVector& pose_j,
+PoseGraphJacobianCheck check_pose_graph_jacobian(const PoseVector& pose_i, const PoseVector& pose_j,
                                                  const PoseVector& measured_i_from_j,
                                                  double weight) {
   return guarded("check_pose_graph_jacobian", [&] {

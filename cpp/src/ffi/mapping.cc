@@ -18,12 +18,11 @@ rdh::map::Id add_keyframe(rdh::map::Map& map, const rdh::slam::SlamSettings& s,
                           const TriangulationView& v, const char* name) {
   const std::size_t n = v.keypoints.size();
   if (v.descriptors.size() != n * rdh::orb::kDescriptorBytes || v.depth.size() != n) {
-    throw std::invalid_argument(std::string("keyframe ") + name + ": " + std::to_string(n) +
-                                " keypoints need " +
-                                std::to_string(n * rdh::orb::kDescriptorBytes) +
-                                " descriptor bytes and as many depths, got " +
-                                std::to_string(v.descriptors.size()) + " and " +
-                                std::to_string(v.depth.size()));
+    throw std::invalid_argument(
+        std::string("keyframe ") + name + ": " + std::to_string(n) + " keypoints need " +
+        std::to_string(n * rdh::orb::kDescriptorBytes) +
+        " descriptor bytes and as many depths, got " + std::to_string(v.descriptors.size()) +
+        " and " + std::to_string(v.depth.size()));
   }
   rdh::orb::Features f;
   f.keypoints.reserve(n);

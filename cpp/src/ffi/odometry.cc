@@ -46,8 +46,7 @@ void check_size(std::size_t got, std::size_t width, std::size_t height, const ch
 
 RgbdOdometry::RgbdOdometry(const PinholeParams& camera, const OrbSettings& orb,
                            const OdometrySettings& settings)
-    : impl_(std::make_unique<rdh::tracking::RgbdOdometry>(to_pinhole(camera),
-                                                          to_orb_settings(orb),
+    : impl_(std::make_unique<rdh::tracking::RgbdOdometry>(to_pinhole(camera), to_orb_settings(orb),
                                                           to_settings(settings))) {}
 
 RgbdOdometry::~RgbdOdometry() = default;
@@ -80,8 +79,7 @@ OdometryStep RgbdOdometry::track(rust::Slice<const std::uint8_t> gray,
   });
 }
 
-std::unique_ptr<RgbdOdometry> new_rgbd_odometry(const PinholeParams& camera,
-                                                const OrbSettings& orb,
+std::unique_ptr<RgbdOdometry> new_rgbd_odometry(const PinholeParams& camera, const OrbSettings& orb,
                                                 const OdometrySettings& settings) {
   return guarded("new_rgbd_odometry",
                  [&] { return std::make_unique<RgbdOdometry>(camera, orb, settings); });

@@ -57,7 +57,8 @@ JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
   return guarded("check_reprojection_jacobian", [&] {
     const auto o = to_observation(observation);
     const auto cam = to_pinhole(camera);
-    if (!(o.sigma > 0)) throw std::invalid_argument("check_reprojection_jacobian: sigma must be > 0");
+    if (!(o.sigma > 0))
+      throw std::invalid_argument("check_reprojection_jacobian: sigma must be > 0");
     std::unique_ptr<ceres::CostFunction> analytic;
     std::unique_ptr<ceres::CostFunction> numeric;
     if (o.stereo) {
@@ -69,8 +70,8 @@ JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
       numeric.reset(rdh::optim::make_mono_cost_numeric(o.point_in_world, o.pixel, cam, o.sigma));
     }
     const auto p = to_pose(pose);
-    const auto c = rdh::optim::compare_jacobians(*analytic, *numeric,
-                                                 std::vector<double>(p.begin(), p.end()));
+    const auto c =
+        rdh::optim::compare_jacobians(*analytic, *numeric, std::vector<double>(p.begin(), p.end()));
     return to_check(c, analytic->num_residuals());
   });
 }

@@ -23,10 +23,10 @@ cv::Mat wrap_gray(rust::Slice<const std::uint8_t> data, std::size_t width, std::
                                 "x" + std::to_string(height));
   }
   if (data.size() != width * height) {
-    throw std::invalid_argument(std::string(what) + " buffer holds " +
-                                std::to_string(data.size()) + " bytes, a " +
-                                std::to_string(width) + "x" + std::to_string(height) +
-                                " image needs " + std::to_string(width * height));
+    throw std::invalid_argument(std::string(what) + " buffer holds " + std::to_string(data.size()) +
+                                " bytes, a " + std::to_string(width) + "x" +
+                                std::to_string(height) + " image needs " +
+                                std::to_string(width * height));
   }
   // cv::Mat takes a non-const pointer; the extractor never writes through it.
   return cv::Mat(static_cast<int>(height), static_cast<int>(width), CV_8UC1,
@@ -35,14 +35,12 @@ cv::Mat wrap_gray(rust::Slice<const std::uint8_t> data, std::size_t width, std::
 
 }  // namespace
 
-OrbFeatures extract_orb(rust::Slice<const std::uint8_t> gray, std::size_t width,
-                        std::size_t height, rust::Slice<const std::uint8_t> mask,
-                        const OrbSettings& settings) {
+OrbFeatures extract_orb(rust::Slice<const std::uint8_t> gray, std::size_t width, std::size_t height,
+                        rust::Slice<const std::uint8_t> mask, const OrbSettings& settings) {
   return guarded("extract_orb", [&] {
     const cv::Mat image = wrap_gray(gray, width, height, "grey image");
     const cv::Mat mask_mat = mask.empty() ? cv::Mat() : wrap_gray(mask, width, height, "mask");
-    const rdh::orb::Features f =
-        rdh::orb::extract_orb(image, mask_mat, to_orb_settings(settings));
+    const rdh::orb::Features f = rdh::orb::extract_orb(image, mask_mat, to_orb_settings(settings));
     OrbFeatures out;
     out.keypoints.reserve(f.keypoints.size());
     for (const auto& k : f.keypoints) {
@@ -71,9 +69,9 @@ rust::Vec<DescriptorMatch> match_descriptors(rust::Slice<const std::uint8_t> que
     o.cross_check = options.cross_check;
     o.min_distance_rejection = options.min_distance_rejection;
     o.min_distance_floor = options.min_distance_floor;
-    const auto matches = rdh::orb::match_brute_force(
-        query.data(), query.size() / rdh::orb::kDescriptorBytes, train.data(),
-        train.size() / rdh::orb::kDescriptorBytes, o);
+    const auto matches =
+        rdh::orb::match_brute_force(query.data(), query.size() / rdh::orb::kDescriptorBytes,
+                                    train.data(), train.size() / rdh::orb::kDescriptorBytes, o);
     rust::Vec<DescriptorMatch> out;
     out.reserve(matches.size());
     for (const auto& m : matches) out.push_back(DescriptorMatch{m.query, m.train, m.distance});

@@ -43,8 +43,8 @@ rust::Vec<BowEntry> Vocabulary::bow_vector(rust::Slice<const std::uint8_t> descr
       throw std::invalid_argument("bow_vector: " + std::to_string(descriptors.size()) +
                                   " bytes is not a whole number of 32-byte descriptors");
     }
-    const auto bow = impl_->transform(descriptors.data(),
-                                      descriptors.size() / rdh::orb::kDescriptorBytes);
+    const auto bow =
+        impl_->transform(descriptors.data(), descriptors.size() / rdh::orb::kDescriptorBytes);
     rust::Vec<BowEntry> out;
     for (const auto& [w, v] : bow) out.push_back(BowEntry{w, v});
     return out;
@@ -78,9 +78,7 @@ rust::Vec<PlaceMatch> PlaceDatabase::query(rust::Slice<const BowEntry> bow) cons
   return out;
 }
 
-std::unique_ptr<PlaceDatabase> new_place_database() {
-  return std::make_unique<PlaceDatabase>();
-}
+std::unique_ptr<PlaceDatabase> new_place_database() { return std::make_unique<PlaceDatabase>(); }
 
 std::unique_ptr<Vocabulary> load_vocabulary(rust::Str path) {
   return guarded("load_vocabulary", [&] {
@@ -112,8 +110,8 @@ std::unique_ptr<Vocabulary> train_vocabulary(rust::Slice<const std::uint8_t> des
     o.depth = options.depth;
     o.seed = options.seed;
     o.max_iterations = options.max_iterations;
-    return std::make_unique<Vocabulary>(std::make_shared<const rdh::place::Vocabulary>(
-        rdh::place::Vocabulary::train(images, o)));
+    return std::make_unique<Vocabulary>(
+        std::make_shared<const rdh::place::Vocabulary>(rdh::place::Vocabulary::train(images, o)));
   });
 }
 

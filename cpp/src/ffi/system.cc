@@ -45,7 +45,8 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     const cv::Mat g(height_, width_, CV_8UC1, const_cast<std::uint8_t*>(gray.data()));
     const cv::Mat d(height_, width_, CV_32FC1, const_cast<float*>(depth.data()));
     cv::Mat m;
-    if (!mask.empty()) m = cv::Mat(height_, width_, CV_8UC1, const_cast<std::uint8_t*>(mask.data()));
+    if (!mask.empty())
+      m = cv::Mat(height_, width_, CV_8UC1, const_cast<std::uint8_t*>(mask.data()));
     const auto s = impl_->track(g, d, m, timestamp);
     SlamFrameStats out;
     out.state = static_cast<int>(s.state);

@@ -21,9 +21,8 @@ rust::Vec<std::uint8_t> SlamSystem::save_map() {
 
 void SlamSystem::load_map(rust::Slice<const std::uint8_t> bytes, rust::Str name,
                           bool keep_mapping) {
-  guarded("SlamSystem::load_map", [&] {
-    impl_->load_map(bytes.data(), bytes.size(), std::string(name), keep_mapping);
-  });
+  guarded("SlamSystem::load_map",
+          [&] { impl_->load_map(bytes.data(), bytes.size(), std::string(name), keep_mapping); });
 }
 
 }  // namespace rdh::ffi

@@ -24,8 +24,7 @@ GlobalBaProblem gather_global_ba(const map::Map& map) {
     for (const auto& [kf_id, index] : mp.observations) {
       const auto it = pose_index.find(kf_id);
       if (it == pose_index.end()) continue;
-      p.observations.push_back(
-          map::ba_observation(*map.keyframe(kf_id), index, it->second, point));
+      p.observations.push_back(map::ba_observation(*map.keyframe(kf_id), index, it->second, point));
       any = true;
     }
     if (!any) continue;
@@ -35,8 +34,7 @@ GlobalBaProblem gather_global_ba(const map::Map& map) {
   return p;
 }
 
-optim::BaResult solve_global_ba(const GlobalBaProblem& problem,
-                                const slam::SlamSettings& settings,
+optim::BaResult solve_global_ba(const GlobalBaProblem& problem, const slam::SlamSettings& settings,
                                 const std::atomic<bool>* abort) {
   optim::BaSettings s;
   s.iterations_first = 10;
@@ -49,8 +47,7 @@ optim::BaResult solve_global_ba(const GlobalBaProblem& problem,
                               {c.fx, c.fy, c.cx, c.cy}, s);
 }
 
-void apply_global_ba(map::Map& map, const GlobalBaProblem& problem,
-                     const optim::BaResult& result) {
+void apply_global_ba(map::Map& map, const GlobalBaProblem& problem, const optim::BaResult& result) {
   map.bump_pose_epoch();
   // Correction of each keyframe: (pose before, pose after).
   std::map<map::Id, std::pair<map::Isometry, map::Isometry>> corrected;
@@ -68,8 +65,7 @@ void apply_global_ba(map::Map& map, const GlobalBaProblem& problem,
     const auto parent = corrected.find(kf->parent);
     if (parent == corrected.end()) continue;
     const map::Isometry before = kf->cam_from_world;
-    const map::Isometry after =
-        before * parent->second.first.inverse() * parent->second.second;
+    const map::Isometry after = before * parent->second.first.inverse() * parent->second.second;
     corrected[id] = {before, after};
     kf->cam_from_world = after;
   }

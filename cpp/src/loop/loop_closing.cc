@@ -7,8 +7,7 @@
 
 namespace rdh::loop {
 
-LoopClosing::LoopClosing(const slam::SlamSettings& settings, map::Map& map,
-                         std::mutex* map_mutex)
+LoopClosing::LoopClosing(const slam::SlamSettings& settings, map::Map& map, std::mutex* map_mutex)
     : settings_(settings),
       map_(map),
       map_mutex_(map_mutex),
@@ -186,7 +185,8 @@ void LoopClosing::run_global_ba(std::size_t event_index) {
   if (problem.observations.empty()) return;
   optim::BaResult result;
   try {
-    result = solve_global_ba(problem, settings_, map_mutex_ != nullptr ? &abort_global_ba_ : nullptr);
+    result =
+        solve_global_ba(problem, settings_, map_mutex_ != nullptr ? &abort_global_ba_ : nullptr);
   } catch (const std::runtime_error&) {
     // Ceres could not solve it: the pose-graph result stands.
     return;

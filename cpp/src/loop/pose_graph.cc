@@ -41,8 +41,8 @@ std::pair<double, double> optimise_pose_graph(std::vector<map::Isometry>& cam_fr
                                   std::to_string(n) + " vertices");
     }
     if (!(e.weight > 0)) throw std::invalid_argument("pose graph: edge weight must be > 0");
-    problem.AddResidualBlock(make_relative_pose_cost(e.i_from_j, e.weight), nullptr,
-                             x[e.i].data(), x[e.j].data());
+    problem.AddResidualBlock(make_relative_pose_cost(e.i_from_j, e.weight), nullptr, x[e.i].data(),
+                             x[e.j].data());
     used[e.i] = used[e.j] = true;
   }
   if (edges.empty()) return {0.0, 0.0};

@@ -9,8 +9,8 @@ optim::BaPose ba_pose(const KeyFrame& keyframe, bool fixed) {
   return p;
 }
 
-optim::BaObservation ba_observation(const KeyFrame& keyframe, std::size_t index,
-                                    std::size_t pose, std::size_t point) {
+optim::BaObservation ba_observation(const KeyFrame& keyframe, std::size_t index, std::size_t pose,
+                                    std::size_t point) {
   const auto& f = keyframe.features;
   optim::BaObservation o;
   o.pose = pose;

@@ -90,8 +90,8 @@ void Map::erase_observation(Id point, Id keyframe) {
   if (p == nullptr) return;
   auto it = p->observations.find(keyframe);
   if (it == p->observations.end()) return;
-  if (KeyFrame* kf = this->keyframe(keyframe); kf != nullptr && it->second < kf->points.size() &&
-                                               kf->points[it->second] == point) {
+  if (KeyFrame* kf = this->keyframe(keyframe);
+      kf != nullptr && it->second < kf->points.size() && kf->points[it->second] == point) {
     kf->points[it->second] = kNone;
   }
   p->observations.erase(it);

@@ -23,8 +23,8 @@ constexpr std::size_t kTrailerBytes = 8;
 // Smallest encodings, for checking counts against the bytes left.
 constexpr std::size_t kKeypointBytes = 4 * 2 + 4 + 4 * 3 + orb::kDescriptorBytes + 8 * 2 + 8 + 1;
 constexpr std::size_t kKeyframeMinBytes = 8 * 3 + 8 * 12 + 1 + 8 + 8 * 12 + 8 * 3;
-constexpr std::size_t kPointMinBytes = 8 + 8 * 3 + orb::kDescriptorBytes + 8 * 3 + 8 * 2 + 8 * 2 +
-                                       4 * 2 + 1 + 4 * 2 + 8;
+constexpr std::size_t kPointMinBytes =
+    8 + 8 * 3 + orb::kDescriptorBytes + 8 * 3 + 8 * 2 + 8 * 2 + 4 * 2 + 1 + 4 * 2 + 8;
 
 std::uint64_t fnv1a(const std::uint8_t* data, std::size_t size,
                     std::uint64_t hash = 0xcbf29ce484222325ULL) {
@@ -130,8 +130,8 @@ class Reader {
     const std::uint64_t n = u64(what);
     const std::size_t left = size_ - pos_;
     if (n > left / std::max<std::size_t>(item_bytes, 1)) {
-      fail("corrupt count at offset " + std::to_string(at) + ": " + std::to_string(n) + " " +
-           what + " cannot fit in the " + std::to_string(left) + " bytes left");
+      fail("corrupt count at offset " + std::to_string(at) + ": " + std::to_string(n) + " " + what +
+           " cannot fit in the " + std::to_string(left) + " bytes left");
     }
     return static_cast<std::size_t>(n);
   }
@@ -266,8 +266,8 @@ KeyFrame read_keyframe(Reader& r, const MapContext& context) {
     kf.points[i] = r.i64("keypoint map point");
   }
   // The grid and the pyramid tables are derived data; depth and u_R are restored as saved.
-  kf.features = make_features(std::move(extracted), std::vector<float>(n, 0.0F), context.camera,
-                              context.orb);
+  kf.features =
+      make_features(std::move(extracted), std::vector<float>(n, 0.0F), context.camera, context.orb);
   kf.features.depth = std::move(depth);
   kf.features.u_right = std::move(u_right);
   kf.features.unknown = std::move(unknown);
@@ -454,10 +454,9 @@ void deserialize_map(const std::uint8_t* data, std::size_t size, const std::stri
   const double scale_factor = r.f64("pyramid scale factor");
   if (levels != static_cast<std::uint32_t>(context.orb.n_levels) ||
       !close(scale_factor, context.orb.scale_factor)) {
-    r.fail("the map was built with an ORB pyramid of " + std::to_string(levels) +
-           " levels x " + std::to_string(scale_factor) + "; this run's has " +
-           std::to_string(context.orb.n_levels) + " x " +
-           std::to_string(context.orb.scale_factor));
+    r.fail("the map was built with an ORB pyramid of " + std::to_string(levels) + " levels x " +
+           std::to_string(scale_factor) + "; this run's has " +
+           std::to_string(context.orb.n_levels) + " x " + std::to_string(context.orb.scale_factor));
   }
   const std::uint64_t words = r.u64("vocabulary word count");
   const std::uint64_t hash = r.u64("vocabulary hash");
@@ -509,8 +508,8 @@ void deserialize_map(const std::uint8_t* data, std::size_t size, const std::stri
   map.restore(std::move(keyframes), std::move(points), next_keyframe, next_point);
 }
 
-void Map::restore(std::map<Id, KeyFrame> keyframes, std::map<Id, MapPoint> points,
-                  Id next_keyframe, Id next_point) {
+void Map::restore(std::map<Id, KeyFrame> keyframes, std::map<Id, MapPoint> points, Id next_keyframe,
+                  Id next_point) {
   if (!keyframes_.empty() || !points_.empty()) {
     throw std::logic_error("Map::restore: the map is not empty");
   }

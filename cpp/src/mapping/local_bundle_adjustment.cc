@@ -101,8 +101,8 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe, std::unique_lock<st
   record.fixed = static_cast<int>(p.n_fixed);
   record.points = static_cast<int>(p.points.size());
   record.observations = static_cast<int>(p.observations.size());
-  const bool any_free = std::any_of(p.poses.begin(), p.poses.end(),
-                                    [](const optim::BaPose& b) { return !b.fixed; });
+  const bool any_free =
+      std::any_of(p.poses.begin(), p.poses.end(), [](const optim::BaPose& b) { return !b.fixed; });
   if (!any_free || p.observations.size() < 10) return;
   optim::BaSettings s;
   s.bf = settings_.camera.bf;

@@ -88,8 +88,8 @@ std::vector<std::pair<std::vector<std::size_t>, std::vector<std::size_t>>> candi
 }
 
 /// Distances from the two centres consistent with the two keypoints' pyramid levels.
-bool scale_consistent(const map::KeyFrame& a, std::size_t i, const map::KeyFrame& b,
-                      std::size_t j, const Eigen::Vector3d& x) {
+bool scale_consistent(const map::KeyFrame& a, std::size_t i, const map::KeyFrame& b, std::size_t j,
+                      const Eigen::Vector3d& x) {
   const double da = (x - a.camera_center()).norm();
   const double db = (x - b.camera_center()).norm();
   if (!(da > 0 && db > 0)) return false;
@@ -268,14 +268,13 @@ void triangulate_pair(map::Map& map, map::Id keyframe, map::Id n,
       xb.at<double>(1, c) = (kb.y - cb.cy) / cb.fy;
     }
     cv::Mat homogeneous;
-    cv::triangulatePoints(projection(kf->cam_from_world), projection(other->cam_from_world), xa,
-                          xb, homogeneous);
+    cv::triangulatePoints(projection(kf->cam_from_world), projection(other->cam_from_world), xa, xb,
+                          homogeneous);
     for (std::size_t k = 0; k < linear.size(); ++k) {
       const int c = static_cast<int>(k);
       const double w = homogeneous.at<double>(3, c);
       if (!(std::abs(w) > 0)) continue;
-      const Eigen::Vector3d x(homogeneous.at<double>(0, c) / w,
-                              homogeneous.at<double>(1, c) / w,
+      const Eigen::Vector3d x(homogeneous.at<double>(0, c) / w, homogeneous.at<double>(1, c) / w,
                               homogeneous.at<double>(2, c) / w);
       if (x.allFinite()) placed.push_back({linear[k].first, linear[k].second, x, true});
     }

@@ -8,8 +8,8 @@ ceres::CostFunction* make_ba_mono_cost(const Eigen::Vector2d& uv, const Pinhole&
       new MonoPointReprojection(uv, cam, sigma));
 }
 
-ceres::CostFunction* make_ba_stereo_cost(const Eigen::Vector3d& uvr, const Pinhole& cam,
-                                         double bf, double sigma) {
+ceres::CostFunction* make_ba_stereo_cost(const Eigen::Vector3d& uvr, const Pinhole& cam, double bf,
+                                         double sigma) {
   return new ceres::AutoDiffCostFunction<StereoPointReprojection, 3, 6, 3>(
       new StereoPointReprojection(uvr, cam, bf, sigma));
 }

@@ -33,8 +33,7 @@ void validate(const std::vector<BaPose>& poses, const std::vector<Eigen::Vector3
     bad("iterations_first must be in 1..=1000 (got " + std::to_string(s.iterations_first) + ")");
   }
   if (s.iterations_second < 1 || s.iterations_second > 1000) {
-    bad("iterations_second must be in 1..=1000 (got " + std::to_string(s.iterations_second) +
-        ")");
+    bad("iterations_second must be in 1..=1000 (got " + std::to_string(s.iterations_second) + ")");
   }
   if (!(positive_finite(s.chi2_mono) && positive_finite(s.chi2_stereo))) {
     bad("chi-square thresholds must be finite and > 0");
@@ -210,8 +209,8 @@ BaResult bundle_adjust(const std::vector<BaPose>& poses,
   std::vector<bool> active(obs.size());
   for (std::size_t i = 0; i < obs.size(); ++i) active[i] = std::isfinite(chi2(i));
 
-  RoundCost cost = solve(poses, est_poses, est_points, obs, active, true, s.iterations_first, cam,
-                         s, "first");
+  RoundCost cost =
+      solve(poses, est_poses, est_points, obs, active, true, s.iterations_first, cam, s, "first");
   if (!s.single_round) {
     for (std::size_t i = 0; i < obs.size(); ++i) active[i] = chi2(i) <= threshold(i);
     cost = solve(poses, est_poses, est_points, obs, active, false, s.iterations_second, cam, s,

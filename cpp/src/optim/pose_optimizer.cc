@@ -22,9 +22,11 @@ void validate(const std::vector<PoseObservation>& obs, const Pinhole& cam, const
   for (double p : pose) {
     if (!std::isfinite(p)) bad("initial pose is not finite");
   }
-  if (s.rounds < 1 || s.rounds > 100) bad("rounds must be in 1..=100 (got " + std::to_string(s.rounds) + ")");
+  if (s.rounds < 1 || s.rounds > 100)
+    bad("rounds must be in 1..=100 (got " + std::to_string(s.rounds) + ")");
   if (s.iterations_per_round < 1 || s.iterations_per_round > 1000) {
-    bad("iterations_per_round must be in 1..=1000 (got " + std::to_string(s.iterations_per_round) + ")");
+    bad("iterations_per_round must be in 1..=1000 (got " + std::to_string(s.iterations_per_round) +
+        ")");
   }
   if (!(s.chi2_mono > 0 && std::isfinite(s.chi2_mono) && s.chi2_stereo > 0 &&
         std::isfinite(s.chi2_stereo))) {
@@ -95,10 +97,10 @@ PoseOptimResult optimize_pose(const std::vector<PoseObservation>& obs, const Pin
   std::vector<std::unique_ptr<ceres::CostFunction>> costs(obs.size());
   for (std::size_t i = 0; i < obs.size(); ++i) {
     const auto& o = obs[i];
-    costs[i].reset(is_stereo(o) ? make_stereo_cost(o.point_in_world,
-                                                   {o.pixel.x(), o.pixel.y(), o.u_right}, cam,
-                                                   s.bf, o.sigma)
-                                : make_mono_cost(o.point_in_world, o.pixel, cam, o.sigma));
+    costs[i].reset(is_stereo(o)
+                       ? make_stereo_cost(o.point_in_world, {o.pixel.x(), o.pixel.y(), o.u_right},
+                                          cam, s.bf, o.sigma)
+                       : make_mono_cost(o.point_in_world, o.pixel, cam, o.sigma));
   }
   ceres::HuberLoss stereo_loss(std::sqrt(s.chi2_stereo));
   ceres::HuberLoss mono_loss(std::sqrt(s.chi2_mono));

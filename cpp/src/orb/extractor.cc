@@ -33,8 +33,9 @@ void validate(const OrbSettings& s) {
           "scale_factor must be in (1, 4] (got " + std::to_string(s.scale_factor) + ")");
   require(s.n_levels >= 1 && s.n_levels <= 32,
           "n_levels must be in 1..=32 (got " + std::to_string(s.n_levels) + ")");
-  require(s.ini_fast_threshold >= 1 && s.ini_fast_threshold <= 254,
-          "ini_fast_threshold must be in 1..=254 (got " + std::to_string(s.ini_fast_threshold) + ")");
+  require(
+      s.ini_fast_threshold >= 1 && s.ini_fast_threshold <= 254,
+      "ini_fast_threshold must be in 1..=254 (got " + std::to_string(s.ini_fast_threshold) + ")");
   require(s.min_fast_threshold >= 1 && s.min_fast_threshold <= s.ini_fast_threshold,
           "min_fast_threshold must be in 1..=ini_fast_threshold (got " +
               std::to_string(s.min_fast_threshold) + ")");
@@ -82,25 +83,28 @@ Features extract_orb(const cv::Mat& gray, const cv::Mat& mask, const OrbSettings
   double cpu_correction = 0.0;
   const auto levels_on_pool = [&](const auto& body) {
     const double caller0 = slam::thread_cpu_ms();
-    cv::parallel_for_(cv::Range(0, static_cast<int>(n)), [&](const cv::Range& range) {
-      // A thread waiting inside a nested OpenCV loop may run another level's body; only the
-      // outermost body on a thread is timed, or that time would count twice.
-      static thread_local int depth = 0;
-      struct Nested {
-        Nested() { ++depth; }
-        ~Nested() { --depth; }
-      };
-      const bool outermost = depth == 0;
-      const double cpu0 = outermost ? slam::thread_cpu_ms() : 0.0;
-      {
-        const Nested nested;
-        for (int l = range.start; l < range.end; ++l) body(static_cast<std::size_t>(l));
-      }
-      if (!outermost) return;
-      const double used = slam::thread_cpu_ms() - cpu0;
-      const std::lock_guard<std::mutex> lock(cpu_mutex);
-      cpu_correction += used;
-    }, static_cast<double>(n));
+    cv::parallel_for_(
+        cv::Range(0, static_cast<int>(n)),
+        [&](const cv::Range& range) {
+          // A thread waiting inside a nested OpenCV loop may run another level's body; only the
+          // outermost body on a thread is timed, or that time would count twice.
+          static thread_local int depth = 0;
+          struct Nested {
+            Nested() { ++depth; }
+            ~Nested() { --depth; }
+          };
+          const bool outermost = depth == 0;
+          const double cpu0 = outermost ? slam::thread_cpu_ms() : 0.0;
+          {
+            const Nested nested;
+            for (int l = range.start; l < range.end; ++l) body(static_cast<std::size_t>(l));
+          }
+          if (!outermost) return;
+          const double used = slam::thread_cpu_ms() - cpu0;
+          const std::lock_guard<std::mutex> lock(cpu_mutex);
+          cpu_correction += used;
+        },
+        static_cast<double>(n));
     cpu_correction -= slam::thread_cpu_ms() - caller0;
   };
 

@@ -49,8 +49,8 @@ std::vector<cv::KeyPoint> detect_fast_grid(const cv::Mat& image, const cv::Mat& 
   // Per cell: the corners passing ini_threshold, or all of them when none does.
   const float strong = static_cast<float>(ini_threshold);
   for (const auto& cell : cells) {
-    const bool any_strong = std::any_of(cell.begin(), cell.end(),
-                                        [&](const cv::KeyPoint& k) { return k.response >= strong; });
+    const bool any_strong = std::any_of(
+        cell.begin(), cell.end(), [&](const cv::KeyPoint& k) { return k.response >= strong; });
     for (const auto& kp : cell) {
       if (!any_strong || kp.response >= strong) out.push_back(kp);
     }

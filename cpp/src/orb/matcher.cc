@@ -99,9 +99,9 @@ std::vector<Match> match_brute_force(const std::uint8_t* query, std::size_t n_qu
     int d_min = out.front().distance;
     for (const auto& m : out) d_min = std::min(d_min, m.distance);
     const int limit = std::max(2 * d_min, options.min_distance_floor);
-    out.erase(std::remove_if(out.begin(), out.end(),
-                             [&](const Match& m) { return m.distance > limit; }),
-              out.end());
+    out.erase(
+        std::remove_if(out.begin(), out.end(), [&](const Match& m) { return m.distance > limit; }),
+        out.end());
   }
   return out;
 }

@@ -60,7 +60,8 @@ cv::Mat forbidden_at_level(const cv::Mat& distance, cv::Size size, int radius) {
   std::vector<int> columns(static_cast<std::size_t>(size.width));
   for (int x = 0; x < size.width; ++x) {
     const long c = std::lround((x + 0.5) * sx - 0.5);
-    columns[static_cast<std::size_t>(x)] = static_cast<int>(std::clamp(c, 0L, long{distance.cols - 1}));
+    columns[static_cast<std::size_t>(x)] =
+        static_cast<int>(std::clamp(c, 0L, long{distance.cols - 1}));
   }
   cv::Mat out(size, CV_8UC1);
   for (int y = 0; y < size.height; ++y) {
@@ -76,8 +77,8 @@ cv::Mat forbidden_at_level(const cv::Mat& distance, cv::Size size, int radius) {
 
 }  // namespace
 
-std::vector<cv::Mat> build_forbidden_pyramid(const cv::Mat& mask, const std::vector<cv::Mat>& levels,
-                                             int patch_radius) {
+std::vector<cv::Mat> build_forbidden_pyramid(const cv::Mat& mask,
+                                             const std::vector<cv::Mat>& levels, int patch_radius) {
   if (levels.empty()) return {};
   const bool has_mask = !mask.empty();
   if (has_mask && (mask.type() != CV_8UC1 || mask.size() != levels[0].size())) {

@@ -20,10 +20,9 @@ struct Node {
 std::vector<Node> split(const Node& node, const std::vector<cv::KeyPoint>& kps) {
   const float mx = 0.5F * (node.x0 + node.x1);
   const float my = 0.5F * (node.y0 + node.y1);
-  std::array<Node, 4> children = {Node{node.x0, node.y0, mx, my, {}},
-                                  Node{mx, node.y0, node.x1, my, {}},
-                                  Node{node.x0, my, mx, node.y1, {}},
-                                  Node{mx, my, node.x1, node.y1, {}}};
+  std::array<Node, 4> children = {
+      Node{node.x0, node.y0, mx, my, {}}, Node{mx, node.y0, node.x1, my, {}},
+      Node{node.x0, my, mx, node.y1, {}}, Node{mx, my, node.x1, node.y1, {}}};
   for (std::size_t i : node.members) {
     const cv::Point2f& p = kps[i].pt;
     const std::size_t q = (p.x < mx ? 0U : 1U) + (p.y < my ? 0U : 2U);
@@ -38,7 +37,8 @@ std::vector<Node> split(const Node& node, const std::vector<cv::KeyPoint>& kps) 
 
 // Strongest first; ties by row, then column (so the order never depends on the input order).
 bool stronger(const cv::KeyPoint& a, const cv::KeyPoint& b) {
-  return std::make_tuple(-a.response, a.pt.y, a.pt.x) < std::make_tuple(-b.response, b.pt.y, b.pt.x);
+  return std::make_tuple(-a.response, a.pt.y, a.pt.x) <
+         std::make_tuple(-b.response, b.pt.y, b.pt.x);
 }
 
 }  // namespace
@@ -69,8 +69,8 @@ std::vector<cv::KeyPoint> distribute_quadtree(const std::vector<cv::KeyPoint>& c
   for (std::size_t i = 0; i < candidates.size(); ++i) {
     const cv::Point2f& p = candidates[i].pt;
     const float rel = wide ? (p.x - region.x) / w : (p.y - region.y) / h;
-    const int k = std::clamp(static_cast<int>(std::floor(rel * static_cast<float>(n_root))), 0,
-                             n_root - 1);
+    const int k =
+        std::clamp(static_cast<int>(std::floor(rel * static_cast<float>(n_root))), 0, n_root - 1);
     roots[static_cast<std::size_t>(k)].members.push_back(i);
   }
   std::vector<Node> nodes;

@@ -48,8 +48,7 @@ void Vocabulary::finish_tree(const std::string& name) {
   if (words_.empty()) bad("no words");
 }
 
-WordId Vocabulary::word_of(const std::uint8_t* descriptor, int level,
-                           NodeId* node_at_level) const {
+WordId Vocabulary::word_of(const std::uint8_t* descriptor, int level, NodeId* node_at_level) const {
   NodeId id = 0;
   if (node_at_level != nullptr) *node_at_level = 0;
   while (!nodes_[id].children.empty()) {
@@ -97,8 +96,6 @@ BowVector Vocabulary::transform(const std::uint8_t* descriptors, std::size_t n) 
   return bow;
 }
 
-int direct_index_level(const Vocabulary& vocabulary) {
-  return std::max(1, vocabulary.depth() - 4);
-}
+int direct_index_level(const Vocabulary& vocabulary) { return std::max(1, vocabulary.depth() - 4); }
 
 }  // namespace rdh::place

@@ -51,8 +51,7 @@ Vocabulary Vocabulary::parse_text(const std::string& text, const std::string& na
   std::string line;
   long line_no = 0;
   const auto bad = [&](const std::string& m) {
-    throw std::runtime_error("vocabulary " + name + ": line " + std::to_string(line_no) + ": " +
-                             m);
+    throw std::runtime_error("vocabulary " + name + ": line " + std::to_string(line_no) + ": " + m);
   };
   Vocabulary v;
   if (!std::getline(in, line)) {
@@ -86,15 +85,14 @@ Vocabulary Vocabulary::parse_text(const std::string& text, const std::string& na
     const auto f = fields_of(line);
     if (f.empty()) continue;  // DBoW2 files often end with a blank line
     if (f.size() != expected) {
-      bad("expected `parentId isLeaf` + 32 descriptor bytes + weight (" +
-          std::to_string(expected) + " fields), got " + std::to_string(f.size()) +
+      bad("expected `parentId isLeaf` + 32 descriptor bytes + weight (" + std::to_string(expected) +
+          " fields), got " + std::to_string(f.size()) +
           " (truncated or not a DBoW2 ORB vocabulary?)");
     }
     VocabularyNode node;
     long parent = 0;
     long leaf = 0;
-    if (!parse_long(f[0], parent) || parent < 0 ||
-        parent >= static_cast<long>(v.nodes_.size())) {
+    if (!parse_long(f[0], parent) || parent < 0 || parent >= static_cast<long>(v.nodes_.size())) {
       bad("parent id `" + f[0] + "` is not an earlier node");
     }
     if (!parse_long(f[1], leaf) || (leaf != 0 && leaf != 1)) bad("isLeaf must be 0 or 1");
@@ -119,8 +117,7 @@ Vocabulary Vocabulary::parse_text(const std::string& text, const std::string& na
 
 std::string Vocabulary::to_text() const {
   std::string out = std::to_string(k_) + " " + std::to_string(L_) + " " +
-                    std::to_string(scoring_type()) + " " + std::to_string(weighting_type()) +
-                    "\n";
+                    std::to_string(scoring_type()) + " " + std::to_string(weighting_type()) + "\n";
   char weight[64];
   // Nodes are stored breadth first (training renumbers them so), which is the order DBoW2
   // writes and needs: ids survive a save -> load round trip.

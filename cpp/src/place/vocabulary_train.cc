@@ -98,8 +98,7 @@ std::vector<Descriptor> seed_centres(const std::vector<Descriptor>& all, const M
 
 // Split `members` into clusters: (centre, members) pairs, none empty.
 std::vector<std::pair<Descriptor, Members>> cluster(const std::vector<Descriptor>& all,
-                                                    const Members& members,
-                                                    const TrainOptions& o,
+                                                    const Members& members, const TrainOptions& o,
                                                     std::mt19937_64& rng) {
   std::vector<Descriptor> centres = seed_centres(all, members, o.branching, rng);
   std::vector<std::size_t> assignment(members.size(), centres.size());

@@ -11,8 +11,8 @@ namespace rdh::slam {
 void validate(const SlamSettings& s) {
   const auto bad = [](const std::string& m) { throw std::invalid_argument("SLAM settings: " + m); };
   const auto& c = s.camera;
-  if (!(c.fx > 0 && c.fy > 0 && std::isfinite(c.fx) && std::isfinite(c.fy) &&
-        std::isfinite(c.cx) && std::isfinite(c.cy))) {
+  if (!(c.fx > 0 && c.fy > 0 && std::isfinite(c.fx) && std::isfinite(c.fy) && std::isfinite(c.cx) &&
+        std::isfinite(c.cy))) {
     bad("Camera.fx, Camera.fy must be finite and > 0, Camera.cx, Camera.cy finite");
   }
   if (c.width <= 0 || c.height <= 0) bad("the image size must be positive");

@@ -96,8 +96,8 @@ void System::finish() {
   loop_.finish();
 }
 
-tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth,
-                                   const cv::Mat& mask, double timestamp) {
+tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
+                                   double timestamp) {
   rethrow_mapping_error();
   return tracker_.track(gray, depth, mask, timestamp);
 }

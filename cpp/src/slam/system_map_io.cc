@@ -22,7 +22,8 @@ void System::load_map(const std::uint8_t* data, std::size_t size, const std::str
                       bool keep_mapping) {
   std::lock_guard<std::mutex> lock(map_mutex_);
   if (!tracker_.records().empty()) {
-    throw std::logic_error("load_map " + name + ": a map can only be loaded before the first frame");
+    throw std::logic_error("load_map " + name +
+                           ": a map can only be loaded before the first frame");
   }
   map::MapContext context;
   context.camera = settings_.camera;

@@ -15,9 +15,9 @@ double depth_at(const cv::Mat& depth, float x, float y, double min_depth, double
 }
 
 std::size_t count_reprojection_inliers(const std::vector<cv::Point3d>& points_in_world,
-                                      const std::vector<cv::Point2d>& pixels,
-                                      const optim::Pinhole& camera, const optim::PoseVector& pose,
-                                      double threshold_px) {
+                                       const std::vector<cv::Point2d>& pixels,
+                                       const optim::Pinhole& camera, const optim::PoseVector& pose,
+                                       double threshold_px) {
   const double t2 = threshold_px * threshold_px;
   std::size_t n = 0;
   for (std::size_t i = 0; i < points_in_world.size() && i < pixels.size(); ++i) {
@@ -42,10 +42,10 @@ std::size_t pnp_ransac(const std::vector<cv::Point3d>& points_in_world,
   std::vector<int> inliers;
   // EPnP inside RANSAC, no extrinsic guess: OpenCV's final iterative refinement from a guess
   // can diverge while still reporting the RANSAC inlier count.
-  const bool ok = cv::solvePnPRansac(points_in_world, pixels, k, cv::noArray(), rvec, tvec, false,
-                                     settings.pnp_iterations,
-                                     static_cast<float>(settings.pnp_reprojection_px),
-                                     settings.pnp_confidence, inliers, cv::SOLVEPNP_EPNP);
+  const bool ok =
+      cv::solvePnPRansac(points_in_world, pixels, k, cv::noArray(), rvec, tvec, false,
+                         settings.pnp_iterations, static_cast<float>(settings.pnp_reprojection_px),
+                         settings.pnp_confidence, inliers, cv::SOLVEPNP_EPNP);
   if (!ok || inliers.empty() || rvec.total() != 3 || tvec.total() != 3) return 0;
   rvec.convertTo(rvec, CV_64F);
   tvec.convertTo(tvec, CV_64F);

@@ -63,10 +63,12 @@ std::vector<bool> orientation_consistent(const std::vector<float>& rotations) {
   // A secondary bin counts only when it is not noise next to the dominant one.
   for (int k = 1; k < 3; ++k) {
     const int c = counts[static_cast<std::size_t>(order[static_cast<std::size_t>(k)])];
-    if (c > 0 && c >= 0.1 * top) keep[static_cast<std::size_t>(order[static_cast<std::size_t>(k)])] = true;
+    if (c > 0 && c >= 0.1 * top)
+      keep[static_cast<std::size_t>(order[static_cast<std::size_t>(k)])] = true;
   }
   std::vector<bool> out(rotations.size());
-  for (std::size_t i = 0; i < rotations.size(); ++i) out[i] = keep[static_cast<std::size_t>(bin[i])];
+  for (std::size_t i = 0; i < rotations.size(); ++i)
+    out[i] = keep[static_cast<std::size_t>(bin[i])];
   return out;
 }
 
@@ -84,8 +86,8 @@ int match_last_frame(Frame& current, const Frame& last, const map::Map& map, dou
     if (!project(f, current.cam_from_world, mp->position, pr)) continue;
     const int level = last.features.keys[i].level;
     const double r = radius_px * f.scales[static_cast<std::size_t>(level)];
-    const auto candidates = f.in_area(pr.u, pr.v, r, std::max(0, level - 1),
-                                      std::min(n_levels - 1, level + 1));
+    const auto candidates =
+        f.in_area(pr.u, pr.v, r, std::max(0, level - 1), std::min(n_levels - 1, level + 1));
     int best = std::numeric_limits<int>::max();
     std::size_t best_index = 0;
     for (std::size_t c : candidates) {
@@ -101,8 +103,7 @@ int match_last_frame(Frame& current, const Frame& last, const map::Map& map, dou
       current.points[best_index] = last.points[i];
       current.outlier[best_index] = false;
       matched.push_back(best_index);
-      rotations.push_back(
-          rotation_degrees(last.features.keys[i].angle, f.keys[best_index].angle));
+      rotations.push_back(rotation_degrees(last.features.keys[i].angle, f.keys[best_index].angle));
     }
   }
   int n = static_cast<int>(matched.size());
@@ -136,8 +137,8 @@ int match_local_points(Frame& current, const std::vector<map::Id>& points, map::
     if (view_cos < 0.5) continue;
     const int level = mp->predict_level(distance, n_levels, f.log_scale);
     ++mp->visible;
-    const double r = (view_cos > 0.998 ? 2.5 : 4.0) * radius_px *
-                     f.scales[static_cast<std::size_t>(level)];
+    const double r =
+        (view_cos > 0.998 ? 2.5 : 4.0) * radius_px * f.scales[static_cast<std::size_t>(level)];
     const auto candidates = f.in_area(pr.u, pr.v, r, std::max(0, level - 1), level);
     int best = std::numeric_limits<int>::max();
     int second = std::numeric_limits<int>::max();
@@ -213,7 +214,8 @@ int fuse_points(map::Map& map, map::Id keyframe, const std::vector<map::Id>& poi
   for (map::Id pid : points) {
     const map::KeyFrame* kf = map.keyframe(keyframe);
     const map::MapPoint* mp = map.point(pid);
-    if (kf == nullptr || kf->bad || mp == nullptr || mp->observations.count(keyframe) != 0) continue;
+    if (kf == nullptr || kf->bad || mp == nullptr || mp->observations.count(keyframe) != 0)
+      continue;
     const auto& f = kf->features;
     Projection pr;
     if (!project(f, kf->cam_from_world, mp->position, pr)) continue;

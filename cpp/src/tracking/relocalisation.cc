@@ -76,9 +76,9 @@ bool Tracker::relocalise(TrackStats& stats) {
     place::BowVector bow;
     vocabulary_->transform(current_.features.descriptors.data(), current_.features.size(),
                            place::direct_index_level(*vocabulary_), bow, frame_features);
-    const auto found = map_.database().relocalisation_candidates(
-        bow,
-        [this](place::KeyframeId kf) { return map_.best_covisibles(kf, kCovisiblesPerGroup); });
+    const auto found = map_.database().relocalisation_candidates(bow, [this](place::KeyframeId kf) {
+      return map_.best_covisibles(kf, kCovisiblesPerGroup);
+    });
     for (const auto& c : found) {
       const map::KeyFrame* kf = map_.keyframe(c.keyframe);
       if (kf != nullptr && !kf->bad) candidates.push_back(c.keyframe);

@@ -48,10 +48,7 @@ constexpr std::size_t kMaxQueuedKeyframes = 3;
 
 Tracker::Tracker(const slam::SlamSettings& settings, map::Map& map,
                  std::function<void(map::Id)> on_keyframe, std::mutex* map_mutex)
-    : settings_(settings),
-      map_(map),
-      on_keyframe_(std::move(on_keyframe)),
-      map_mutex_(map_mutex) {
+    : settings_(settings), map_(map), on_keyframe_(std::move(on_keyframe)), map_mutex_(map_mutex) {
   slam::validate(settings_);
 }
 
@@ -71,8 +68,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   // Under the geometric check only 255 blocks keypoints; 128 (unknown) only tags them.
   const bool tag_unknown = settings_.geometric_check && !mask.empty();
   const cv::Mat blocked = tag_unknown ? cv::Mat(mask == 255) : mask;
-  orb::Features extracted =
-      orb::extract_orb(gray, blocked, settings_.orb, &extract_cpu_correction);
+  orb::Features extracted = orb::extract_orb(gray, blocked, settings_.orb, &extract_cpu_correction);
   std::vector<float> z(extracted.keypoints.size());
   for (std::size_t i = 0; i < z.size(); ++i) {
     z[i] = static_cast<float>(depth_at(depth, extracted.keypoints[i].x, extracted.keypoints[i].y,
@@ -191,8 +187,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     }
     record.tracked = true;
     record.reference = reference_;
-    record.cam_from_reference =
-        current_.cam_from_world * map_.keyframe_pose(reference_).inverse();
+    record.cam_from_reference = current_.cam_from_world * map_.keyframe_pose(reference_).inverse();
     last_ = current_;
     last_reference_ = reference_;
     last_from_reference_ = record.cam_from_reference;

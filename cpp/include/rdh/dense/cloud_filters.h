@@ -17,7 +17,8 @@ namespace rdh::dense {
 using ColorCloud = pcl::PointCloud<pcl::PointXYZRGB>;
 
 /// Remove points whose mean distance to their `k` nearest neighbours exceeds
-/// mean + stddev_mul * stddev of that distance over the whole cloud (pcl::StatisticalOutlierRemoval).
+/// mean + stddev_mul * stddev of that distance over the whole cloud
+/// (pcl::StatisticalOutlierRemoval).
 ///
 /// Keeps the order of the surviving points. An empty cloud gives an empty cloud; a non-empty cloud
 /// needs more than `k` points. Throws std::invalid_argument for a null cloud, k < 1, k too large
@@ -30,8 +31,8 @@ ColorCloud statistical_outlier_filter(const ColorCloud::ConstPtr& cloud, std::si
 ///
 /// When the cloud spans more than 2^31 voxels, it is split along voxel boundaries into chunks
 /// PCL can index, so the result is the same as with unbounded indices. Throws
-/// std::invalid_argument for a null cloud, a non-finite or non-positive leaf, a non-finite point, or a point
-/// whose voxel index does not fit in 32 bits.
+/// std::invalid_argument for a null cloud, a non-finite or non-positive leaf, a non-finite point,
+/// or a point whose voxel index does not fit in 32 bits.
 ColorCloud voxel_filter(const ColorCloud::ConstPtr& cloud, double leaf);
 
 }  // namespace rdh::dense

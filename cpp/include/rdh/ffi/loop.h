@@ -24,8 +24,7 @@ rust::Vec<LoopEventInfo> loop_events(const SlamSystem& system);
 LoopCounters loop_counters(const SlamSystem& system);
 
 /// AutoDiff against central differences for the relative-pose cost of the pose graph.
-PoseGraphJacobianCheck check_pose_graph_jacobian(const PoseVector& pose_i,
-                                                 const PoseVector& pose_j,
+PoseGraphJacobianCheck check_pose_graph_jacobian(const PoseVector& pose_i, const PoseVector& pose_j,
                                                  const PoseVector& measured_i_from_j,
                                                  double weight);
 

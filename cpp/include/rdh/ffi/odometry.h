@@ -37,8 +37,7 @@ class RgbdOdometry {
 };
 
 /// A new odometry; throws std::invalid_argument for bad settings.
-std::unique_ptr<RgbdOdometry> new_rgbd_odometry(const PinholeParams& camera,
-                                                const OrbSettings& orb,
+std::unique_ptr<RgbdOdometry> new_rgbd_odometry(const PinholeParams& camera, const OrbSettings& orb,
                                                 const OdometrySettings& settings);
 
 }  // namespace rdh::ffi

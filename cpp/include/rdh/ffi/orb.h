@@ -17,9 +17,8 @@ struct DescriptorMatch;
 
 /// ORB features of a `width` x `height` grey image; `mask` is empty or of the same size
 /// (non-zero = masked). Throws std::invalid_argument for wrong buffer sizes or settings.
-OrbFeatures extract_orb(rust::Slice<const std::uint8_t> gray, std::size_t width,
-                        std::size_t height, rust::Slice<const std::uint8_t> mask,
-                        const OrbSettings& settings);
+OrbFeatures extract_orb(rust::Slice<const std::uint8_t> gray, std::size_t width, std::size_t height,
+                        rust::Slice<const std::uint8_t> mask, const OrbSettings& settings);
 
 /// Brute-force Hamming matching of two concatenated 32-byte descriptor buffers.
 rust::Vec<DescriptorMatch> match_descriptors(rust::Slice<const std::uint8_t> query,

@@ -28,12 +28,10 @@ struct GlobalBaProblem {
 GlobalBaProblem gather_global_ba(const map::Map& map);
 
 /// Solve; `abort` (may be null) stops Ceres between iterations. Throws like bundle_adjust.
-optim::BaResult solve_global_ba(const GlobalBaProblem& problem,
-                                const slam::SlamSettings& settings,
+optim::BaResult solve_global_ba(const GlobalBaProblem& problem, const slam::SlamSettings& settings,
                                 const std::atomic<bool>* abort);
 
 /// Write the result into the map (map mutex held).
-void apply_global_ba(map::Map& map, const GlobalBaProblem& problem,
-                     const optim::BaResult& result);
+void apply_global_ba(map::Map& map, const GlobalBaProblem& problem, const optim::BaResult& result);
 
 }  // namespace rdh::loop

@@ -56,8 +56,7 @@ struct RelativePoseError {
 };
 
 /// AutoDiff cost of an edge (blocks: pose_i 6, pose_j 6).
-ceres::CostFunction* make_relative_pose_cost(const map::Isometry& measured_i_from_j,
-                                             double weight);
+ceres::CostFunction* make_relative_pose_cost(const map::Isometry& measured_i_from_j, double weight);
 /// Central-difference cost of the same functor (derivative checks).
 ceres::CostFunction* make_relative_pose_cost_numeric(const map::Isometry& measured_i_from_j,
                                                      double weight);

@@ -16,7 +16,7 @@ optim::BaPose ba_pose(const KeyFrame& keyframe, bool fixed);
 /// The keyframe's keypoint `index` as an observation of BA point `point` from BA pose `pose`:
 /// its pixel, its pyramid level's scale as sigma, and its right-image coordinate when it has
 /// one (then it is a stereo observation).
-optim::BaObservation ba_observation(const KeyFrame& keyframe, std::size_t index,
-                                    std::size_t pose, std::size_t point);
+optim::BaObservation ba_observation(const KeyFrame& keyframe, std::size_t index, std::size_t pose,
+                                    std::size_t point);
 
 }  // namespace rdh::map

@@ -157,8 +157,8 @@ class Map {
   /// Fill an empty map with loaded keyframes and points: ids kept, new ids continue from
   /// `next_keyframe` / `next_point`, covisibility order and the place-recognition index rebuilt
   /// (from the keyframes' BoW vectors). Throws std::logic_error when the map is not empty.
-  void restore(std::map<Id, KeyFrame> keyframes, std::map<Id, MapPoint> points,
-               Id next_keyframe, Id next_point);
+  void restore(std::map<Id, KeyFrame> keyframes, std::map<Id, MapPoint> points, Id next_keyframe,
+               Id next_point);
 
  private:
   void erase_connection(Id keyframe, Id other);

@@ -63,12 +63,11 @@ struct StereoPointReprojection {
 };
 
 /// AutoDiff cost of a monocular BA observation (blocks: pose 6, point 3).
-ceres::CostFunction* make_ba_mono_cost(const Eigen::Vector2d& uv, const Pinhole& cam,
-                                       double sigma);
+ceres::CostFunction* make_ba_mono_cost(const Eigen::Vector2d& uv, const Pinhole& cam, double sigma);
 
 /// AutoDiff cost of a depth-backed BA observation, uvr = (u, v, u_R).
-ceres::CostFunction* make_ba_stereo_cost(const Eigen::Vector3d& uvr, const Pinhole& cam,
-                                         double bf, double sigma);
+ceres::CostFunction* make_ba_stereo_cost(const Eigen::Vector3d& uvr, const Pinhole& cam, double bf,
+                                         double sigma);
 
 /// Central-difference cost of the monocular BA functor (for derivative checks).
 ceres::CostFunction* make_ba_mono_cost_numeric(const Eigen::Vector2d& uv, const Pinhole& cam,

@@ -23,8 +23,8 @@ std::vector<cv::Mat> build_image_pyramid(const cv::Mat& gray, double scale_facto
 /// For each pyramid level, the positions whose disc of `patch_radius` level pixels touches a
 /// masked pixel (255) or lies partly outside the image. `mask` may be empty (nothing masked);
 /// otherwise it must be CV_8UC1 of the level-0 size. `levels` gives the level sizes.
-std::vector<cv::Mat> build_forbidden_pyramid(const cv::Mat& mask, const std::vector<cv::Mat>& levels,
-                                             int patch_radius);
+std::vector<cv::Mat> build_forbidden_pyramid(const cv::Mat& mask,
+                                             const std::vector<cv::Mat>& levels, int patch_radius);
 
 /// Bounding box of the allowed (zero) positions of a forbidden map; empty when none is allowed.
 cv::Rect allowed_bounds(const cv::Mat& forbidden);

@@ -5,8 +5,8 @@
 // matching to the keyframe decision (not during ORB extraction) and local mapping holds while
 // it processes a keyframe, except while its bundle adjustment solves (on copies), which a new
 // keyframe interrupts. While local mapping is busy the tracker adds keyframes only up to a
-// short queue (see Tracker::need_keyframe). finish() waits for the queue to drain; an exception in the mapping
-// thread is rethrown by the next track() or finish().
+// short queue (see Tracker::need_keyframe). finish() waits for the queue to drain; an exception in
+// the mapping thread is rethrown by the next track() or finish().
 #pragma once
 
 #include "rdh/loop/loop_closing.h"

@@ -85,9 +85,9 @@ double depth_at(const cv::Mat& depth, float x, float y, double min_depth, double
 
 /// Correspondences that `pose` reprojects within `threshold_px`.
 std::size_t count_reprojection_inliers(const std::vector<cv::Point3d>& points_in_world,
-                                      const std::vector<cv::Point2d>& pixels,
-                                      const optim::Pinhole& camera, const optim::PoseVector& pose,
-                                      double threshold_px);
+                                       const std::vector<cv::Point2d>& pixels,
+                                       const optim::Pinhole& camera, const optim::PoseVector& pose,
+                                       double threshold_px);
 
 /// Initial T_c_w from 3D-2D correspondences by cv::solvePnPRansac (EPnP); `pose` is the guess
 /// and is replaced only when the PnP pose reprojects at least as many correspondences within
