@@ -126,71 +126,89 @@ fn raw_bags_give_the_folder_trajectory_byte_for_byte() {
     assert!(tracked >= 140, "the folder run tracked {tracked} frames");
     let calibration = f.seq.join("calibration.yaml");
     // One writer per container: a ROS 1 bag file, an MCAP file inside its ROS 2 folder, and a
-    // .db3 bag read through its folder's metadata.yaml. One at a time: each is 600 MB.
-    for (i, format) in ["ros1", "mcap", "db3"].iter().enumerate() {
-        let written = f.dir.join(format!("raw-{format}"));
-        seq2bag(
-            &f.seq,
-            &written,
-            &["--format", format, "--thermal-topic", THERMAL_TOPIC],
-        );
-        let bag = match *format {
-            "mcap" => written.join(format!("raw-{format}.mcap")),
-            _ => written.clone(),
-        };
-        let out = f.dir.join(format!("run-bag-{i}"));
-        let o = bag_run(&bag, &out, &[]);
-        assert!(
-            o.stderr.is_empty(),
-            "{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        assert!(
-            trajectory(&out) == want,
-            "run {}: not the folder run's trajectory",
-            bag.display()
-        );
-        let j = run_json(&out);
-        assert_eq!(j["frames"].as_u64().unwrap(), folder_frames);
-        let b = &j["bag"];
-        assert_eq!(b["frames"].as_u64().unwrap(), folder_frames, "{b}");
-        // Every list entry became a message: 3 image streams and a CameraInfo beside each.
-        assert_eq!(b["messages"].as_u64().unwrap(), 6 * FRAMES as u64, "{b}");
-        assert_eq!(
-            b["depth"]["unpaired"].as_u64().unwrap(),
-            FRAMES as u64 - folder_frames,
-            "{b}"
-        );
-        assert!(b["damage"].is_null());
-        // Import, then run the folder it wrote.
-        let imported = f.dir.join(format!("imported-{i}"));
-        rdhslam(&[
-            "import",
-            s(&bag),
-            s(&imported),
-            "--thermal-topic",
-            THERMAL_TOPIC,
-            "--calibration",
-            s(&calibration),
-            "-q",
-        ]);
-        let out = f.dir.join(format!("run-imported-{i}"));
-        run(&imported, &out, &[]);
-        assert!(
-            trajectory(&out) == want,
-            "import of {}: not the folder run's trajectory",
-            bag.display()
-        );
-        let _ = std::fs::remove_dir_all(&imported);
-        let _ = std::fs::remove_dir_all(&written);
-        let _ = std::fs::remove_file(&written);
-    }
+    // .db3 bag read through its folder's metadata.yaml. All three at once (each is 600 MB): the
+    // writers and the deterministic runs use one core each.
+    std::thread::scope(|scope| {
+        for (i, format) in ["ros1", "mcap", "db3"].iter().enumerate() {
+            let (want, calibration) = (&want, &calibration);
+            scope
+                .spawn(move || check_raw_container(f, i, format, want, calibration, folder_frames));
+        }
+    });
     let (rmse, n) = ate(&f.seq, &f.folder_run);
     println!(
         "folder, and 3 bags through run and through import + run: {n} poses, ATE {:.2} cm, \
          trajectories identical",
         rmse * 100.0
     );
+}
+
+/// One container of the raw-bag test: write the fixture's sequence as `format`, run it and its
+/// import, and compare both with the folder run.
+fn check_raw_container(
+    f: &Fixture,
+    i: usize,
+    format: &str,
+    want: &str,
+    calibration: &Path,
+    folder_frames: u64,
+) {
+    let written = f.dir.join(format!("raw-{format}"));
+    seq2bag(
+        &f.seq,
+        &written,
+        &["--format", format, "--thermal-topic", THERMAL_TOPIC],
+    );
+    let bag = match format {
+        "mcap" => written.join(format!("raw-{format}.mcap")),
+        _ => written.clone(),
+    };
+    let out = f.dir.join(format!("run-bag-{i}"));
+    let o = bag_run(&bag, &out, &[]);
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        trajectory(&out) == want,
+        "run {}: not the folder run's trajectory",
+        bag.display()
+    );
+    let j = run_json(&out);
+    assert_eq!(j["frames"].as_u64().unwrap(), folder_frames);
+    let b = &j["bag"];
+    assert_eq!(b["frames"].as_u64().unwrap(), folder_frames, "{b}");
+    // Every list entry became a message: 3 image streams and a CameraInfo beside each.
+    assert_eq!(b["messages"].as_u64().unwrap(), 6 * FRAMES as u64, "{b}");
+    assert_eq!(
+        b["depth"]["unpaired"].as_u64().unwrap(),
+        FRAMES as u64 - folder_frames,
+        "{b}"
+    );
+    assert!(b["damage"].is_null());
+    // Import, then run the folder it wrote.
+    let imported = f.dir.join(format!("imported-{i}"));
+    rdhslam(&[
+        "import",
+        s(&bag),
+        s(&imported),
+        "--thermal-topic",
+        THERMAL_TOPIC,
+        "--calibration",
+        s(calibration),
+        "-q",
+    ]);
+    let out = f.dir.join(format!("run-imported-{i}"));
+    run(&imported, &out, &[]);
+    assert!(
+        trajectory(&out) == want,
+        "import of {}: not the folder run's trajectory",
+        bag.display()
+    );
+    let _ = std::fs::remove_dir_all(&imported);
+    let _ = std::fs::remove_dir_all(&written);
+    let _ = std::fs::remove_file(&written);
 }
 
 #[test]

@@ -244,16 +244,16 @@ fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     plan.extend(RETURN.map(Some));
     let cut = dir.path().join("cut");
     let stamps = recut(&seq, &cut, &plan);
-    for deterministic in [true, false] {
-        check_relocalisation(
-            &seq,
-            &cut,
-            &dir.path().join(format!("run_{deterministic}")),
-            &plan,
-            &stamps,
-            deterministic,
-        );
-    }
+    // Both schedules at once: the deterministic run uses one core.
+    std::thread::scope(|scope| {
+        for deterministic in [true, false] {
+            let (seq, cut, plan, stamps) = (&seq, &cut, &plan, &stamps);
+            let out = dir.path().join(format!("run_{deterministic}"));
+            scope.spawn(move || {
+                check_relocalisation(seq, cut, &out, plan, stamps, deterministic);
+            });
+        }
+    });
 
     // A settings file naming a missing vocabulary stops the run with the key and the file.
     let settings = dir.path().join("settings.yaml");
