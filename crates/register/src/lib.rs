@@ -573,7 +573,7 @@ mod tests {
     }
 
     #[test]
-    fn same_camera_copies_colour_where_depth_is_valid() {
+    fn same_camera_copies_colour_also_where_depth_is_missing() {
         let rig = same_camera_rig();
         let mut rgb = RgbImage::new(64, 48, 3);
         for (i, v) in rgb.data.iter_mut().enumerate() {
@@ -592,13 +592,10 @@ mod tests {
         };
         let f = register_frame(&rig, &raw, &RegisterOptions::default()).unwrap();
         for i in 0..64 * 48 {
-            if i % 7 == 0 {
-                assert_eq!(f.rgb_valid.data[i], 0);
-                assert_eq!(&f.rgb.data[3 * i..3 * i + 3], &[0, 0, 0]);
-            } else {
-                assert_eq!(f.rgb_valid.data[i], 255);
-                assert_eq!(&f.rgb.data[3 * i..3 * i + 3], &rgb.data[3 * i..3 * i + 3]);
-            }
+            // A depth hole keeps its colour (valid) and stays without depth.
+            assert_eq!(f.rgb_valid.data[i], 255);
+            assert_eq!(&f.rgb.data[3 * i..3 * i + 3], &rgb.data[3 * i..3 * i + 3]);
+            assert_eq!(f.depth.data[i] > 0.0, i % 7 != 0);
             assert_eq!(f.thermal_valid.data[i], 0);
         }
         assert!((f.depth.data[1] - 1.5).abs() < 1e-6);
