@@ -380,6 +380,7 @@ pub fn size_and_encoding(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::msg::ros1_image;
     use crate::reader::Serialization;
 
     fn topic(ty: &str) -> TopicInfo {
@@ -388,22 +389,6 @@ mod tests {
             msg_type: ty.into(),
             serialization: Serialization::Ros1,
         }
-    }
-
-    fn ros1_image(encoding: &str, w: u32, h: u32, step: u32, pixels: &[u8]) -> Vec<u8> {
-        let mut b = Vec::new();
-        for v in [0u32, 1, 0, 0] {
-            b.extend(v.to_le_bytes());
-        }
-        b.extend(h.to_le_bytes());
-        b.extend(w.to_le_bytes());
-        b.extend((encoding.len() as u32).to_le_bytes());
-        b.extend(encoding.as_bytes());
-        b.push(0);
-        b.extend(step.to_le_bytes());
-        b.extend((pixels.len() as u32).to_le_bytes());
-        b.extend(pixels);
-        b
     }
 
     #[test]

@@ -426,6 +426,27 @@ pub fn decode_camera_info(data: &[u8], s: Serialization) -> Result<CameraInfo, D
     }
 }
 
+/// A ROS 1 `sensor_msgs/Image` as a recorder serialises it (seq 7, stamp 3.5 s, frame `cam`),
+/// for the unit tests of the decoders.
+#[cfg(test)]
+pub(crate) fn ros1_image(encoding: &str, w: u32, h: u32, step: u32, pixels: &[u8]) -> Vec<u8> {
+    let mut b = Vec::new();
+    b.extend(7u32.to_le_bytes());
+    b.extend(3u32.to_le_bytes());
+    b.extend(500_000_000u32.to_le_bytes());
+    b.extend(3u32.to_le_bytes());
+    b.extend(b"cam");
+    b.extend(h.to_le_bytes());
+    b.extend(w.to_le_bytes());
+    b.extend((encoding.len() as u32).to_le_bytes());
+    b.extend(encoding.as_bytes());
+    b.push(0);
+    b.extend(step.to_le_bytes());
+    b.extend((pixels.len() as u32).to_le_bytes());
+    b.extend(pixels);
+    b
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -438,24 +459,6 @@ mod tests {
         assert_eq!(stamp_text(12, 0), "12");
         assert_eq!(stamp_text(0, 500_000_000).parse::<f64>().unwrap(), 0.5);
         assert!((stamp_seconds(-1, 250_000_000) + 0.75).abs() < 1e-12);
-    }
-
-    fn ros1_image(encoding: &str, w: u32, h: u32, step: u32, pixels: &[u8]) -> Vec<u8> {
-        let mut b = Vec::new();
-        b.extend(7u32.to_le_bytes());
-        b.extend(3u32.to_le_bytes());
-        b.extend(500_000_000u32.to_le_bytes());
-        b.extend(3u32.to_le_bytes());
-        b.extend(b"cam");
-        b.extend(h.to_le_bytes());
-        b.extend(w.to_le_bytes());
-        b.extend((encoding.len() as u32).to_le_bytes());
-        b.extend(encoding.as_bytes());
-        b.push(0);
-        b.extend(step.to_le_bytes());
-        b.extend((pixels.len() as u32).to_le_bytes());
-        b.extend(pixels);
-        b
     }
 
     #[test]
