@@ -9,9 +9,15 @@ fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     match cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(error) => {
-            eprintln!("rdhslam: error: {error:#}");
-            ExitCode::FAILURE
-        }
+        Err(error) => match error.downcast_ref::<cli::signals::Interrupted>() {
+            Some(interrupted) => {
+                eprintln!("rdhslam: {interrupted}");
+                ExitCode::from(interrupted.exit_code())
+            }
+            None => {
+                eprintln!("rdhslam: error: {error:#}");
+                ExitCode::FAILURE
+            }
+        },
     }
 }

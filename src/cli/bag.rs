@@ -2,9 +2,9 @@
 //! decodes every frame (`bag frames`) — the reading benchmark, which also reports the peak
 //! resident memory. The topic flags shared by `run`, `import` and `bag frames` live here.
 
+use super::progress::Progress;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 use rdhslam::bag::frames::{camera_info_topic, DEFAULT_DEPTH_TOPIC, DEFAULT_RGB_TOPIC};
 use rdhslam::bag::info::bag_info;
 use rdhslam::bag::{BagFrames, FrameOptions, PairingReport, Topics};
@@ -110,33 +110,14 @@ pub struct FramesArgs {
     pub json: bool,
 }
 
-/// A progress bar over a bag's messages.
-pub fn message_bar(quiet: bool, what: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} messages ({eta} left)")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(what.to_string());
-    bar
+/// Progress over a bag's messages.
+pub fn message_bar(quiet: bool, what: &str) -> Progress {
+    Progress::new(what, "messages", 0, quiet)
 }
 
-/// A spinner for the first pass through a bag (its length is not known yet).
-pub fn index_spinner(quiet: bool, what: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new_spinner();
-    bar.set_style(
-        ProgressStyle::with_template("{msg} {pos} messages")
-            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
-    );
-    bar.set_message(what.to_string());
-    bar
+/// Progress of the first pass through a bag (its length is not known yet).
+pub fn index_spinner(quiet: bool, what: &str) -> Progress {
+    Progress::new(what, "messages", 0, quiet)
 }
 
 /// The line of a run summary or import about a bag's pairing.
@@ -175,8 +156,8 @@ pub fn run(args: &BagArgs, quiet: bool) -> Result<()> {
 
 fn info(args: &InfoArgs, quiet: bool) -> Result<()> {
     let bar = index_spinner(quiet || args.json, "reading");
-    let info = bag_info(&args.bag, &mut |n| bar.set_position(n as u64))?;
-    bar.finish_and_clear();
+    let info = bag_info(&args.bag, &mut |n| bar.set_position(n))?;
+    bar.finish();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&info)?);
     } else {
@@ -216,17 +197,17 @@ fn frames(args: &FramesArgs, quiet: bool) -> Result<()> {
         sizes: rig.as_ref().map(rdhslam::bag::frames::ImageSizes::of),
     };
     let spinner = index_spinner(quiet || args.json, "indexing");
-    let mut bag = BagFrames::open(&args.bag, &options, &mut |n| spinner.set_position(n as u64))?;
-    spinner.finish_and_clear();
+    let mut bag = BagFrames::open(&args.bag, &options, &mut |n| spinner.set_position(n))?;
+    spinner.finish();
     let bar = message_bar(quiet || args.json, "decoding");
-    bar.set_length(bag.total_messages() as u64);
+    bar.set_length(bag.total_messages());
     let mut depth_valid = 0usize;
     for i in 0..bag.len() {
         let f = bag.frame(i)?;
         depth_valid += f.depth.data.iter().filter(|d| **d > 0).count();
-        bar.set_position(bag.messages_read() as u64);
+        bar.set_position(bag.messages_read());
     }
-    bar.finish_and_clear();
+    bar.finish();
     let wall = start.elapsed().as_secs_f64();
     let report = bag.report().clone();
     let peak = peak_rss_bytes();

@@ -7,8 +7,8 @@
 //! ([`rdhslam::ghosts`]); `--no-ghosts` skips that. Prints a markdown table of medians over the
 //! seeds and writes it with the per-run figures to `OUT/bench.md` and `OUT/bench.json`.
 
+use super::progress::Progress;
 use anyhow::{bail, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use rdh_synth::world::{Preset, RigChoice, SequenceConfig};
 use rdhslam::core::atomic::write_atomic;
 use rdhslam::core::tum::read_tum;
@@ -140,7 +140,7 @@ fn rig_choice(rig: RigArg) -> RigChoice {
 }
 
 /// Render the sequence unless a complete one (synth.json is written last) is already there.
-fn ensure_sequence(config: &SequenceConfig, dir: &Path, bar: &ProgressBar) -> Result<()> {
+fn ensure_sequence(config: &SequenceConfig, dir: &Path, bar: &Progress) -> Result<()> {
     if dir.join("synth.json").is_file() && dir.join("groundtruth.txt").is_file() {
         return Ok(());
     }
@@ -171,9 +171,11 @@ fn run_one(
         dense: None,
         map_files: Default::default(),
         feature_strip: 0,
+        on_bad_frame: Default::default(),
+        stop: None,
     };
     let start = Instant::now();
-    let mut output = run_pipeline(&config, |_, _| {})?;
+    let mut output = run_pipeline(&config, &mut |_, _| {})?;
     let wall = start.elapsed().as_secs_f64();
     report::write_outputs(out, &config, &mut output, wall)?;
     let gt_path = sequence.join("groundtruth.txt");
@@ -337,16 +339,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
     };
     let rig = rig_choice(args.rig);
     let runs_total = presets.len() * args.seeds.len() * 2 + usize::from(args.real.is_some());
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(runs_total as u64);
-        bar.set_style(
-            ProgressStyle::with_template("bench [{bar:30}] {pos}/{len} runs, {elapsed} ({msg})")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
-    };
+    let bar = Progress::new("bench", "runs", runs_total, quiet);
     let mut rows = Vec::new();
     for &preset in &presets {
         let mut row = Row {
@@ -428,7 +421,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
             ms_ghost_reference: Vec::new(),
         });
     }
-    bar.finish_and_clear();
+    bar.finish();
     let table = table(&rows);
     let timing = if args.preload {
         "frames preloaded, so tracking ran alone (pipeline FPS includes the reading)"

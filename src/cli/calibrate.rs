@@ -1,9 +1,9 @@
 //! `rdhslam calibrate`: joint calibration of the RGB, IR (= depth) and thermal cameras from
 //! chessboard views (paper §1.1–1.3), or of any set of cameras (a stereo pair, one camera).
 
+use super::progress::Progress;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use rdh_calib::{
     calibrate, detect_views, match_by_lists, match_by_name, write_outputs, Board, CalibOptions,
     CameraSource, DetectOptions, IntrinsicsOptions, ThermalSettings, ViewSet,
@@ -243,17 +243,8 @@ fn views(plan: &Plan, max_time_diff: f64) -> Result<ViewSet> {
     })
 }
 
-fn progress_bar(quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(0);
-    if let Ok(style) =
-        ProgressStyle::with_template("detecting {bar:30} {pos}/{len} images {msg} ({eta})")
-    {
-        bar.set_style(style);
-    }
-    bar
+fn progress_bar(quiet: bool) -> Progress {
+    Progress::new("detecting", "images", 0, quiet)
 }
 
 /// Run `rdhslam calibrate`.
@@ -301,11 +292,11 @@ pub fn run(args: &CalibrateArgs, quiet: bool) -> Result<()> {
     }
     let bar = progress_bar(quiet);
     let mut observations = detect_views(&set, &options, &mut |p| {
-        bar.set_length(p.total as u64);
-        bar.set_position(p.done as u64);
+        bar.set_length(p.total);
+        bar.set_position(p.done);
         bar.set_message(format!("{} {}", p.camera, p.view));
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     if let Some(file) = &args.intrinsics {
         if !plan.rig {
             bail!("--intrinsics works in rig mode only");

@@ -69,8 +69,8 @@ struct Stream {
 /// Run `rdhslam import`.
 pub fn run(args: &ImportArgs, quiet: bool) -> Result<()> {
     let spinner = index_spinner(quiet, "indexing");
-    let info = bag_info(&args.bag, &mut |n| spinner.set_position(n as u64))?;
-    spinner.finish_and_clear();
+    let info = bag_info(&args.bag, &mut |n| spinner.set_position(n))?;
+    spinner.finish();
     let topics = args.topics.topics();
     let wanted: Vec<Option<String>> = vec![
         Some(topics.rgb.clone()),
@@ -134,7 +134,7 @@ pub fn run(args: &ImportArgs, quiet: bool) -> Result<()> {
         })
         .collect();
     let bar = message_bar(quiet, "importing");
-    bar.set_length(info.messages as u64);
+    bar.set_length(info.messages);
     let mut reader = BagReader::open(&args.bag)?;
     let mut ordinals: Vec<usize> = Vec::new();
     let mut damage = None;
@@ -153,7 +153,7 @@ pub fn run(args: &ImportArgs, quiet: bool) -> Result<()> {
         }
         let ordinal = ordinals[m.topic];
         ordinals[m.topic] += 1;
-        bar.set_position(m.index as u64 + 1);
+        bar.set_position(m.index + 1);
         let topic = reader.topics()[m.topic].clone();
         let Some(s) = streams
             .iter()
@@ -193,7 +193,7 @@ pub fn run(args: &ImportArgs, quiet: bool) -> Result<()> {
         );
         stream.list.extend_from_slice(line.as_bytes());
     }
-    bar.finish_and_clear();
+    bar.finish();
     for (i, s) in streams.iter().enumerate() {
         if let Some(s) = s {
             let path = args.sequence.join(format!("{}.txt", STREAMS[i]));

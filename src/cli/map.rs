@@ -1,9 +1,9 @@
 //! `rdhslam map RUN`: rebuild the dense map of a finished run with other parameters.
 
+use super::progress::Progress;
 use super::run::MapInsertion;
 use anyhow::{Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use rdhslam::core::atomic::write_atomic;
 use rdhslam::pipeline::dense::{write_map, DenseSettings, Insertion};
 use rdhslam::pipeline::rebuild::rebuild_map;
@@ -72,22 +72,13 @@ pub fn run(args: &MapArgs, quiet: bool) -> Result<()> {
             MapInsertion::Rays => Insertion::Rays,
         },
     };
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template("keyframes [{bar:40}] {pos}/{len} ({eta} left)")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
-    };
+    let bar = Progress::new("dense map", "keyframes", 0, quiet);
     let start = std::time::Instant::now();
     let mut map = rebuild_map(&args.run, &settings, |done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
+        bar.set_length(total);
+        bar.set_position(done);
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     let out = args.out.clone().unwrap_or_else(|| args.run.clone());
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;

@@ -259,7 +259,7 @@ pub fn run(args: &MaskArgs, quiet: bool) -> Result<()> {
         }));
         bar.inc(1);
     }
-    bar.finish_and_clear();
+    bar.finish();
     let nf = n.max(1) as f64;
     let _ = writeln!(
         summary,

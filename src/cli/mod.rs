@@ -9,8 +9,10 @@ pub mod import;
 pub mod map;
 pub mod mask;
 pub mod mask_thermal;
+pub mod progress;
 pub mod register;
 pub mod run;
+pub mod signals;
 pub mod synth;
 pub mod transform;
 pub mod vocab;
@@ -28,6 +30,10 @@ pub struct Cli {
     /// Print only errors.
     #[arg(long, short, global = true)]
     pub quiet: bool,
+    /// When stderr is not a terminal (a log file, a CI job), print a progress line every
+    /// SECONDS instead of a progress bar.
+    #[arg(long, global = true, value_name = "SECONDS", default_value_t = progress::DEFAULT_INTERVAL_S)]
+    pub progress_interval: f64,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -108,6 +114,7 @@ fn apply_opencv_threads() -> anyhow::Result<()> {
 /// Run the parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     apply_opencv_threads()?;
+    progress::set_interval(cli.progress_interval)?;
     match cli.command {
         Command::Eval(args) => eval::run(&args, cli.quiet),
         Command::Transform(args) => transform::run(&args, cli.quiet),

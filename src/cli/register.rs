@@ -1,9 +1,9 @@
 //! `rdhslam register`: resample each frame's colour and thermal images into the depth camera's
 //! frame (RDH frames).
 
+use super::progress::Progress;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use rdh_core::atomic::write_atomic;
 use rdh_core::image::DepthMmImage;
 use rdh_core::sequence::{write_depth_png, write_gray_png, write_rgb_png};
@@ -100,19 +100,9 @@ pub fn rig_of(seq: &Sequence, calibration: Option<&Path>) -> Result<Rig> {
     }
 }
 
-/// A progress bar like `rdhslam synth`'s.
-pub fn progress_bar(total: usize, quiet: bool, what: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(total as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} ({eta} left)")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(what.to_string());
-    bar
+/// Progress over `total` frames of `what`.
+pub fn progress_bar(total: usize, quiet: bool, what: &str) -> Progress {
+    Progress::new(what, "frames", total, quiet)
 }
 
 /// Run `rdhslam register`.
@@ -185,7 +175,7 @@ pub fn run(args: &RegisterArgs, quiet: bool) -> Result<()> {
         }));
         bar.inc(1);
     }
-    bar.finish_and_clear();
+    bar.finish();
     for (list, d) in lists.iter().zip(DIRS) {
         write_atomic(&args.out.join(format!("{d}.txt")), list.as_bytes())?;
     }

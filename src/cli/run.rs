@@ -1,11 +1,13 @@
 //! `rdhslam run SEQ OUT`: the full pipeline on a sequence folder or a recorded bag.
 
-use anyhow::{Context, Result};
+use super::progress::Progress;
+use super::signals::Interrupted;
+use anyhow::{bail, Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use rdhslam::pipeline::dense::{DenseSettings, Insertion};
 use rdhslam::pipeline::settings::RunSettings;
 use rdhslam::pipeline::{report, run as run_pipeline, MaskSource, RunConfig};
+use rdhslam::pipeline::{BadFramePolicy, RunEnd, RunObserver, SkippedFrame};
 use std::path::PathBuf;
 
 /// Arguments of `rdhslam run`.
@@ -90,9 +92,56 @@ pub struct RunArgs {
     /// people without the mask (those the thermal mask rejected). 0 = no strip.
     #[arg(long, value_name = "N", default_value_t = 4)]
     pub feature_strip: usize,
+    /// A frame whose files cannot be read or decoded (a truncated PNG, a missing image, a
+    /// damaged bag message): `skip` leaves it out with a warning naming the file, as a dropped
+    /// frame, and goes on; `stop` ends the run there and writes everything before it. Either
+    /// way the frames left out are listed in run.json (`skipped_frames`); 25 bad frames in a row
+    /// end the run (the input or its calibration is wrong, not damaged).
+    #[arg(long, value_enum, default_value = "skip", value_name = "WHAT")]
+    pub on_bad_frame: OnBadFrame,
     /// Topics of a bag input.
     #[command(flatten)]
     pub topics: super::bag::TopicArgs,
+}
+
+/// `--on-bad-frame` values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnBadFrame {
+    /// Leave the frame out and go on.
+    Skip,
+    /// End the run at the frame, keeping what came before.
+    Stop,
+}
+
+/// Where a run's progress and skipped-frame warnings go.
+struct Reporter {
+    progress: Progress,
+    /// Skipped frames warned about one by one; later ones are only counted.
+    warned: usize,
+}
+
+/// Skipped frames named one by one; after that, run.json has them.
+const SKIP_WARNINGS: usize = 10;
+
+impl RunObserver for Reporter {
+    fn frame_done(&mut self, done: usize, total: usize) {
+        self.progress.set_length(total);
+        self.progress.set_position(done);
+    }
+
+    fn frame_skipped(&mut self, frame: &SkippedFrame) {
+        self.warned += 1;
+        if self.warned <= SKIP_WARNINGS {
+            self.progress.println(&format!(
+                "rdhslam: warning: frame {} skipped: {}",
+                frame.index, frame.error
+            ));
+        }
+        if self.warned == SKIP_WARNINGS {
+            self.progress
+                .println("rdhslam: warning: further skipped frames are listed in run.json only");
+        }
+    }
 }
 
 /// `--map-insertion` values.
@@ -148,25 +197,27 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
             save: args.save_map.clone(),
         },
         feature_strip: args.feature_strip,
+        on_bad_frame: match args.on_bad_frame {
+            OnBadFrame::Skip => BadFramePolicy::Skip,
+            OnBadFrame::Stop => BadFramePolicy::Stop,
+        },
+        stop: Some(super::signals::install()?),
     };
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template("tracking [{bar:40}] {pos}/{len} ({per_sec}, {eta} left)")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
+    let mut reporter = Reporter {
+        progress: Progress::new("tracking", "frames", 0, quiet),
+        warned: 0,
     };
     let start = std::time::Instant::now();
-    let mut output = run_pipeline(&config, |done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    })?;
-    bar.finish_and_clear();
+    let mut output = run_pipeline(&config, &mut reporter)?;
+    reporter.progress.finish();
     let wall = start.elapsed().as_secs_f64();
     report::write_outputs(&args.out, &config, &mut output, wall)?;
+    let warnings = report::warnings(&config, &output);
+    if !output.camera_trajectory.is_empty() {
+        for warning in &warnings {
+            eprintln!("rdhslam: warning: {warning}");
+        }
+    }
     if let Some(d) = output.bag.as_ref().and_then(|b| b.damage.as_ref()) {
         eprintln!(
             "rdhslam: warning: {d}; the run used the {} frames before the damage",
@@ -205,6 +256,42 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
             );
         }
         println!("wrote {}", args.out.display());
+    }
+    let kept = format!(
+        "wrote the {} frames done of {} to {}",
+        output.frames_done(),
+        output.frames_total,
+        args.out.display()
+    );
+    match &output.end {
+        RunEnd::Interrupted {
+            signal,
+            final_steps_skipped,
+        } => {
+            return Err(Interrupted {
+                signal: signal.unwrap_or(signal_hook::consts::SIGINT),
+                kept: if *final_steps_skipped {
+                    format!("{kept} (no dense map, no map file)")
+                } else {
+                    kept
+                },
+            }
+            .into())
+        }
+        RunEnd::BadFrame { index, error } => {
+            bail!("frame {index}: {error}; the run stopped there and {kept}")
+        }
+        RunEnd::Complete => {}
+    }
+    if output.camera_trajectory.is_empty() {
+        bail!(
+            "no frame was tracked ({kept}): {}",
+            if warnings.is_empty() {
+                "see run.json".to_owned()
+            } else {
+                warnings.join("; ")
+            }
+        );
     }
     Ok(())
 }

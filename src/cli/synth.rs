@@ -1,8 +1,8 @@
 //! `rdhslam synth`: render a synthetic RDH sequence or calibration set with ground truth.
 
+use super::progress::Progress;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use rdh_core::ThermalPolarity;
 use rdh_synth::world::{Preset, RigChoice, SequenceConfig, ThermalOutput, Timing};
 use rdh_synth::CalibrationConfig;
@@ -171,18 +171,8 @@ fn range(text: &str) -> Result<[f64; 2]> {
     }
 }
 
-fn progress_bar(total: usize, quiet: bool, what: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(total as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} ({eta} left)")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(what.to_string());
-    bar
+fn progress_bar(total: usize, quiet: bool, what: &str) -> Progress {
+    Progress::new(what, "frames", total, quiet)
 }
 
 /// Run `rdhslam synth`.
@@ -223,10 +213,10 @@ pub fn run(args: &SynthArgs, quiet: bool) -> Result<()> {
         };
         let bar = progress_bar(args.views, quiet, "calibration views");
         let views = rdh_synth::write_calibration_set(&config, &args.out, args.force, &|n| {
-            bar.set_position(n as u64)
+            bar.set_position(n)
         })
         .with_context(|| format!("rendering the calibration set into {}", args.out.display()))?;
-        bar.finish_and_clear();
+        bar.finish();
         if !quiet {
             println!(
                 "wrote {} calibration views to {} in {:.1} s",
@@ -259,11 +249,30 @@ pub fn run(args: &SynthArgs, quiet: bool) -> Result<()> {
         ..SequenceConfig::default()
     };
     let bar = progress_bar(args.frames, quiet, config.preset.name());
-    let summary = rdh_synth::write_sequence(&config, &args.out, args.force, &|n| {
-        bar.set_position(n as u64)
-    })
+    let stop = super::signals::install()?;
+    let summary = rdh_synth::write_sequence_until(
+        &config,
+        &args.out,
+        args.force,
+        &|n| bar.set_position(n),
+        &|| stop.is_requested(),
+    )
     .with_context(|| format!("rendering the sequence into {}", args.out.display()))?;
-    bar.finish_and_clear();
+    bar.finish();
+    if summary.frames < args.frames {
+        if let Some(signal) = stop.signal() {
+            return Err(super::signals::Interrupted {
+                signal,
+                kept: format!(
+                    "wrote the first {} of {} frames to {} (a complete, shorter sequence)",
+                    summary.frames,
+                    args.frames,
+                    args.out.display()
+                ),
+            }
+            .into());
+        }
+    }
     if !quiet {
         println!(
             "wrote {} frames ({}) to {} in {:.1} s: camera path {:.2} m, people on {:.1} % of the \

@@ -1,9 +1,10 @@
 //! `rdhslam vocab`: train a place-recognition vocabulary (DBoW2 text format) from images, or
 //! describe one.
 
+use super::progress::Progress;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use rdhslam::core::sequence::read_rgb;
 use rdhslam::slam::{extract_orb, OrbSettings, TrainOptions, Vocabulary};
 use std::path::{Path, PathBuf};
@@ -141,15 +142,7 @@ fn train(args: &TrainArgs, quiet: bool) -> Result<()> {
         ..OrbSettings::default()
     };
     let start = std::time::Instant::now();
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(files.len() as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("ORB features [{bar:40}] {pos}/{len} ({eta} left)")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = Progress::new("ORB features", "images", files.len(), quiet);
     let mut images = Vec::with_capacity(files.len());
     for f in &files {
         let (gray, w, h) = gray_of(f)?;
@@ -158,7 +151,7 @@ fn train(args: &TrainArgs, quiet: bool) -> Result<()> {
         images.push(features.descriptors);
         bar.inc(1);
     }
-    bar.finish_and_clear();
+    bar.finish();
     let n_descriptors: usize = images.iter().map(|d| d.len() / 32).sum();
     let spinner = if quiet {
         ProgressBar::hidden()

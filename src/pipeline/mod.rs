@@ -21,6 +21,7 @@ pub mod report;
 pub mod resources;
 pub mod settings;
 pub mod source;
+pub mod stop;
 pub mod undistort;
 
 use crate::slam::{FrameStats, LocalBaRecord, MappingStats, Pinhole, SlamSystem, Vocabulary};
@@ -35,6 +36,8 @@ use rdh_register::{RegisterOptions, Registrar};
 use settings::{RunSettings, UnknownPolicy};
 use source::{BagInput, FrameSource};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use stop::StopSignal;
 use undistort::Undistorter;
 
 /// Where the person mask of each frame comes from.
@@ -77,6 +80,75 @@ pub struct RunConfig {
     pub map_files: map_files::MapFiles,
     /// Frames drawn in the feature strip (`features.png`); 0 = none.
     pub feature_strip: usize,
+    /// What to do with a frame that cannot be read or prepared.
+    pub on_bad_frame: BadFramePolicy,
+    /// Looked at between frames: once raised, the run reads no more frames and ends in good
+    /// order (see [`stop`]).
+    pub stop: Option<Arc<StopSignal>>,
+}
+
+/// What a run does with a frame whose files cannot be read or decoded (or whose registration
+/// or mask fails).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BadFramePolicy {
+    /// Leave it out, as a dropped frame, and go on.
+    #[default]
+    Skip,
+    /// End the run there, keeping the frames before it.
+    Stop,
+}
+
+/// After this many unreadable frames in a row the input is taken to be wrong, not damaged: the
+/// run ends there.
+pub const MAX_BAD_FRAMES_IN_A_ROW: usize = 25;
+
+/// A frame left out of a run.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SkippedFrame {
+    /// Index in the associated sequence.
+    pub index: usize,
+    /// The frame's name (depth file stem, or a bag frame's stamp).
+    pub name: Option<String>,
+    /// Why: the error chain, naming the file.
+    pub error: String,
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RunEnd {
+    /// Every frame was read.
+    Complete,
+    /// A stop was asked for (a signal) before the last frame.
+    Interrupted {
+        /// The signal number, when a signal asked.
+        signal: Option<i32>,
+        /// A second request came: the dense map and the map file were not made.
+        final_steps_skipped: bool,
+    },
+    /// A frame could not be read and the policy was [`BadFramePolicy::Stop`], or too many
+    /// frames in a row could not be read.
+    BadFrame {
+        /// The frame's index.
+        index: usize,
+        /// Why.
+        error: String,
+    },
+}
+
+/// Told of a run's progress as it goes.
+pub trait RunObserver {
+    /// `done` of `total` frames have been handled (tracked or skipped).
+    fn frame_done(&mut self, done: usize, total: usize);
+    /// A frame was left out.
+    fn frame_skipped(&mut self, _frame: &SkippedFrame) {}
+}
+
+impl<F: FnMut(usize, usize)> RunObserver for F {
+    fn frame_done(&mut self, done: usize, total: usize) {
+        self(done, total)
+    }
 }
 
 /// Per-stage time of the Rust side of one frame, ms.
@@ -134,6 +206,25 @@ pub struct RunOutput {
     pub strip: Vec<feature_strip::StripTile>,
     /// What pairing a bag's streams made (`None` for a folder).
     pub bag: Option<rdh_bag::PairingReport>,
+    /// Frames the run was to handle (the sequence, or `max_frames` of it).
+    pub frames_total: usize,
+    /// Frames left out because they could not be read.
+    pub skipped: Vec<SkippedFrame>,
+    /// Why the run ended.
+    pub end: RunEnd,
+}
+
+impl RunOutput {
+    /// Frames handled: tracked or skipped.
+    pub fn frames_done(&self) -> usize {
+        self.frames.len() + self.skipped.len()
+    }
+}
+
+/// A frame the reader could not prepare.
+struct FrameFailure {
+    name: Option<String>,
+    error: anyhow::Error,
 }
 
 /// The SLAM input built from one RDH frame.
@@ -146,8 +237,8 @@ struct SlamInput {
     person_pixels: usize,
 }
 
-/// Run the pipeline; `progress` is called after each frame with (done, total).
-pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result<RunOutput> {
+/// Run the pipeline; `observer` hears of each frame handled and each frame skipped.
+pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutput> {
     let Inputs {
         calibration,
         rig,
@@ -187,6 +278,7 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         None => None,
     };
     let mut frames = Vec::with_capacity(total);
+    let mut skipped = Vec::new();
     let strip_at = feature_strip::strip_frames(total, config.feature_strip);
     let mut strip = Vec::with_capacity(strip_at.len());
     let strip_undistorter = if strip_at.is_empty() {
@@ -194,6 +286,8 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
     } else {
         Some(Undistorter::new(&rig.depth)?)
     };
+    let stop_requested = || config.stop.as_ref().is_some_and(|s| s.is_requested());
+    let mut end = RunEnd::Complete;
     // Reading, registration and masking of the next frames run in their own thread while the
     // current one is tracked; frames arrive in order, so results do not depend on timing.
     std::thread::scope(|scope| -> Result<()> {
@@ -202,13 +296,20 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         } else {
             PREFETCH
         };
-        let (sender, receiver) = std::sync::mpsc::sync_channel::<Result<Prepared>>(capacity);
+        let (sender, receiver) =
+            std::sync::mpsc::sync_channel::<Result<Prepared, FrameFailure>>(capacity);
         let reader = scope.spawn(move || {
             for index in 0..total {
-                let prepared = preparer.prepare(index);
-                let failed = prepared.is_err();
+                if stop_requested() {
+                    break;
+                }
+                let prepared = preparer.prepare(index).map_err(|error| FrameFailure {
+                    name: preparer.source.frame_name(index),
+                    error,
+                });
+                let stop_here = prepared.is_err() && config.on_bad_frame == BadFramePolicy::Stop;
                 // A closed channel means tracking stopped early; nothing is left to do.
-                if sender.send(prepared).is_err() || failed {
+                if sender.send(prepared).is_err() || stop_here {
                     break;
                 }
             }
@@ -216,10 +317,51 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         if config.preload && reader.join().is_err() {
             bail!("internal: the frame reader panicked");
         }
+        let mut bad_in_a_row = 0;
         for index in 0..total {
-            let frame = receiver
-                .recv()
-                .context("internal: the frame reader stopped early")??;
+            if stop_requested() {
+                end = interrupted(config);
+                break;
+            }
+            let frame = match receiver.recv() {
+                Ok(Ok(frame)) => frame,
+                Ok(Err(failure)) => {
+                    let frame = SkippedFrame {
+                        index,
+                        name: failure.name,
+                        error: format!("{:#}", failure.error),
+                    };
+                    bad_in_a_row += 1;
+                    if config.on_bad_frame == BadFramePolicy::Stop
+                        || bad_in_a_row >= MAX_BAD_FRAMES_IN_A_ROW.min(total)
+                    {
+                        end = RunEnd::BadFrame {
+                            index,
+                            error: if bad_in_a_row > 1 {
+                                format!(
+                                    "{bad_in_a_row} frames in a row cannot be read (is the \
+                                     input or its calibration wrong?); the last: {}",
+                                    frame.error
+                                )
+                            } else {
+                                frame.error
+                            },
+                        };
+                        break;
+                    }
+                    observer.frame_skipped(&frame);
+                    skipped.push(frame);
+                    observer.frame_done(index + 1, total);
+                    continue;
+                }
+                // The reader ends early only when asked to stop.
+                Err(_) if stop_requested() => {
+                    end = interrupted(config);
+                    break;
+                }
+                Err(_) => bail!("internal: the frame reader stopped early"),
+            };
+            bad_in_a_row = 0;
             let stats = slam
                 .track(
                     &frame.input.gray,
@@ -261,22 +403,32 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
                     })
                     .with_context(|| format!("dense cloud of keyframe {index}"))?;
             }
-            progress(index + 1, total);
+            observer.frame_done(index + 1, total);
         }
         Ok(())
     })?;
     slam.finish().context("finishing local mapping")?;
-    config.map_files.save_from(&mut slam)?;
+    let skip_final_steps = || config.stop.as_ref().is_some_and(|s| s.skip_final_steps());
+    if !skip_final_steps() {
+        config.map_files.save_from(&mut slam)?;
+    }
     let keyframe_trajectory = slam.keyframe_trajectory();
     let dense = match dense_worker {
-        Some(worker) => Some(
+        Some(worker) if !skip_final_steps() => Some(
             worker
                 .finish()?
                 .build(&keyframe_trajectory)
                 .context("building the dense map")?,
         ),
-        None => None,
+        _ => None,
     };
+    if let RunEnd::Interrupted {
+        final_steps_skipped,
+        ..
+    } = &mut end
+    {
+        *final_steps_skipped = skip_final_steps();
+    }
     Ok(RunOutput {
         camera_trajectory: slam.camera_trajectory(),
         keyframe_trajectory,
@@ -290,7 +442,17 @@ pub fn run(config: &RunConfig, mut progress: impl FnMut(usize, usize)) -> Result
         loop_counters: slam.loop_counters(),
         strip,
         bag,
+        frames_total: total,
+        skipped,
+        end,
     })
+}
+
+fn interrupted(config: &RunConfig) -> RunEnd {
+    RunEnd::Interrupted {
+        signal: config.stop.as_ref().and_then(|s| s.signal()),
+        final_steps_skipped: false,
+    }
 }
 
 /// The rig, its file and the opened frames of a run.

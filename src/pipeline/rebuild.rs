@@ -48,6 +48,8 @@ pub fn run_config_of(run: &Path) -> Result<RunConfig> {
         dense: None,
         map_files: Default::default(),
         feature_strip: 0,
+        on_bad_frame: Default::default(),
+        stop: None,
     })
 }
 

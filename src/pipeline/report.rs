@@ -7,7 +7,7 @@
 //! (`input_topics`). Each file is written to a
 //! temporary name and renamed.
 
-use super::{FrameRecord, RunConfig, RunOutput};
+use super::{FrameRecord, RunConfig, RunEnd, RunOutput};
 use crate::slam::TrackingState;
 use anyhow::Result;
 use rdh_core::atomic::write_atomic;
@@ -89,6 +89,12 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
         },
         "deterministic": config.deterministic,
         "settings_yaml": config.settings.to_yaml(),
+        "end": output.end,
+        "interrupted": matches!(output.end, RunEnd::Interrupted { .. }),
+        "frames_total": output.frames_total,
+        "frames_done": output.frames_done(),
+        "on_bad_frame": config.on_bad_frame,
+        "skipped_frames": output.skipped,
         "frames": frames.len(),
         "states": {
             "ok": count(TrackingState::Ok),
@@ -130,6 +136,53 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
         })),
         "per_frame": frames,
     })
+}
+
+/// What a user should hear about a run that produced little: never initialised (with the best
+/// frame's depth-backed keypoints against the number needed), lost for a stretch of frames,
+/// frames skipped. Empty for a run without trouble.
+pub fn warnings(config: &RunConfig, output: &RunOutput) -> Vec<String> {
+    let frames = &output.frames;
+    let mut out = Vec::new();
+    let initialised = frames
+        .iter()
+        .any(|f| f.slam.state != TrackingState::NotInitialized);
+    if !frames.is_empty() && !initialised {
+        let best = frames.iter().max_by_key(|f| f.slam.n_with_depth);
+        if let Some(best) = best {
+            out.push(format!(
+                "tracking never initialised: the best of the {} frames (frame {}) had {} \
+                 keypoints with depth, {} needed (Tracking.minInitPoints; depth range \
+                 {}..{} m: is the depth all zero, or DepthMapFactor wrong?)",
+                frames.len(),
+                best.index,
+                best.slam.n_with_depth,
+                config.settings.min_init_points,
+                config.settings.min_depth,
+                config.settings.max_depth,
+            ));
+        }
+    }
+    let lost: Vec<usize> = frames
+        .iter()
+        .filter(|f| f.slam.state == TrackingState::Lost)
+        .map(|f| f.index)
+        .collect();
+    if let (Some(first), Some(last)) = (lost.first(), lost.last()) {
+        out.push(format!(
+            "tracking was lost for {} of {} frames (between frame {first} and {last}); their \
+             poses are missing from CameraTrajectory.txt (run.json: states.lost_frames)",
+            lost.len(),
+            frames.len()
+        ));
+    }
+    if !output.skipped.is_empty() {
+        out.push(format!(
+            "{} frames could not be read and were skipped (run.json: skipped_frames)",
+            output.skipped.len()
+        ));
+    }
+    out
 }
 
 /// Write the trajectories, the dense map (when built; its file sizes and write times go into

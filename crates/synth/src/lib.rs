@@ -41,7 +41,7 @@ pub mod world;
 
 pub use calibration::{write_calibration_set, CalibrationConfig, CalibrationWorld};
 pub use error::{Result, SynthError};
-pub use output::{write_sequence, SequenceSummary};
+pub use output::{write_sequence, write_sequence_until, SequenceSummary};
 pub use people::{read_people_jsonl, PeopleFrame, PersonGeometry};
 pub use scene::BoardSpec;
 pub use world::{FrameImages, FrameRender, Preset, RigChoice, SequenceConfig, Timing, World};

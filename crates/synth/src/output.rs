@@ -202,6 +202,92 @@ fn write_frame(out: &Path, names: &[String; 3], f: &FrameImages) -> Result<()> {
     Ok(())
 }
 
+/// What the summary keeps of a written frame.
+struct WrittenFrame {
+    /// Its `people.jsonl` line.
+    people_line: String,
+    /// Share of depth pixels on people.
+    person_share: f64,
+    /// Share of depth pixels with a measurement.
+    valid_depth: f64,
+}
+
+/// Render frame `i` and write its images.
+fn render_and_write(
+    world: &World,
+    agc: Option<[f64; 2]>,
+    i: usize,
+    out: &Path,
+) -> Result<WrittenFrame> {
+    let render = world.render_frame(i);
+    let images = world.images_with_agc(&render, agc);
+    let st = render.stamps;
+    let names = [
+        image_name(st.rgb),
+        image_name(st.depth),
+        image_name(st.thermal),
+    ];
+    write_frame(out, &names, &images)?;
+    let people = PeopleFrame {
+        frame: i,
+        timestamp: st.depth,
+        people: render.people.clone(),
+    };
+    let people_line = serde_json::to_string(&people).map_err(|e| SynthError::Output {
+        path: out.join("people.jsonl"),
+        message: e.to_string(),
+    })?;
+    let n = images.mask.data.len().max(1) as f64;
+    Ok(WrittenFrame {
+        people_line,
+        person_share: images.mask.data.iter().filter(|v| **v > 0).count() as f64 / n,
+        valid_depth: images.depth.data.iter().filter(|v| **v > 0).count() as f64 / n,
+    })
+}
+
+/// Remove the images of the frames from `kept` on that were rendered before a stop, so the
+/// folder holds only the frames its lists name.
+fn remove_frames_after(
+    out: &Path,
+    world: &World,
+    kept: usize,
+    rendered: &[Option<WrittenFrame>],
+) -> Result<()> {
+    for (i, _) in rendered
+        .iter()
+        .enumerate()
+        .skip(kept)
+        .filter(|(_, f)| f.is_some())
+    {
+        let st = world.stamps(i);
+        let (rgb, depth, thermal) = (
+            image_name(st.rgb),
+            image_name(st.depth),
+            image_name(st.thermal),
+        );
+        let mut files = vec![out.join("rgb").join(rgb), out.join("thermal").join(thermal)];
+        files.extend(
+            IMAGE_DIRS
+                .iter()
+                .filter(|d| !matches!(**d, "rgb" | "thermal"))
+                .map(|d| out.join(d).join(&depth)),
+        );
+        for file in files {
+            match std::fs::remove_file(&file) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(SynthError::Output {
+                        path: file,
+                        message: format!("cannot remove a frame after the stop: {e}"),
+                    })
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 fn text(path: PathBuf, s: &str) -> Result<()> {
     Ok(write_atomic(&path, s.as_bytes())?)
 }
@@ -262,40 +348,57 @@ pub fn write_sequence(
     overwrite: bool,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<SequenceSummary> {
+    write_sequence_until(config, out, overwrite, progress, &|| false)
+}
+
+/// [`write_sequence`] that stops rendering once `stop` returns true: the sequence then holds
+/// the frames before the first one not rendered, with their lists and ground truth, as a
+/// shorter sequence would (`summary.frames` says how many; `synth.json` has
+/// `"interrupted": true`). Errors: stopped before the first frame.
+pub fn write_sequence_until(
+    config: &SequenceConfig,
+    out: &Path,
+    overwrite: bool,
+    progress: &(dyn Fn(usize) + Sync),
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<SequenceSummary> {
     let world = World::new(config)?;
     prepare_output(out, &IMAGE_DIRS, &TOP_FILES, overwrite)?;
     let agc =
         (config.thermal_output == crate::world::ThermalOutput::Auto8).then(|| world.agc_ranges());
     let done = AtomicUsize::new(0);
-    let per_frame: Vec<(String, f64, f64)> = (0..world.len())
-        .into_par_iter()
-        .map(|i| -> Result<(String, f64, f64)> {
-            let render = world.render_frame(i);
-            let images = world.images_with_agc(&render, agc.as_ref().map(|a| a[i]));
-            let st = render.stamps;
-            let names = [
-                image_name(st.rgb),
-                image_name(st.depth),
-                image_name(st.thermal),
-            ];
-            write_frame(out, &names, &images)?;
-            let people = PeopleFrame {
-                frame: i,
-                timestamp: st.depth,
-                people: render.people.clone(),
-            };
-            let line = serde_json::to_string(&people).map_err(|e| SynthError::Output {
-                path: out.join("people.jsonl"),
-                message: e.to_string(),
-            })?;
-            let n = images.mask.data.len().max(1) as f64;
-            let person = images.mask.data.iter().filter(|v| **v > 0).count() as f64 / n;
-            let valid = images.depth.data.iter().filter(|v| **v > 0).count() as f64 / n;
+    // Frames are handed out in order (par_bridge), so a stop leaves few rendered frames beyond
+    // the first one missing.
+    let mut rendered: Vec<(usize, Result<Option<WrittenFrame>>)> = (0..world.len())
+        .par_bridge()
+        .map(|i| {
+            if stop() {
+                return (i, Ok(None));
+            }
+            let written = render_and_write(&world, agc.as_ref().map(|a| a[i]), i, out);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
-            Ok((line, person, valid))
+            (i, written.map(Some))
         })
+        .collect();
+    rendered.sort_unstable_by_key(|(i, _)| *i);
+    let rendered: Vec<Option<WrittenFrame>> = rendered
+        .into_iter()
+        .map(|(_, r)| r)
         .collect::<Result<_>>()?;
-    let stamps: Vec<_> = (0..world.len()).map(|i| world.stamps(i)).collect();
+    // Frames render out of order: a stop keeps the frames before the first one missing.
+    let kept = rendered.iter().take_while(|f| f.is_some()).count();
+    let interrupted = kept < world.len();
+    if interrupted {
+        remove_frames_after(out, &world, kept, &rendered)?;
+    }
+    if kept == 0 {
+        return Err(SynthError::Output {
+            path: out.to_path_buf(),
+            message: "stopped before the first frame was rendered".into(),
+        });
+    }
+    let per_frame: Vec<WrittenFrame> = rendered.into_iter().take(kept).flatten().collect();
+    let stamps: Vec<_> = (0..kept).map(|i| world.stamps(i)).collect();
     let rows = |f: &dyn Fn(&crate::world::FrameStamps) -> f64, dir: &str| -> Vec<(f64, String)> {
         stamps
             .iter()
@@ -366,8 +469,8 @@ pub fn write_sequence(
     world.rig.write(&out.join("calibration.yaml"))?;
     text(out.join("truth.yaml"), &truth_yaml(&world)?)?;
     let mut people = String::new();
-    for (line, _, _) in &per_frame {
-        people.push_str(line);
+    for frame in &per_frame {
+        people.push_str(&frame.people_line);
         people.push('\n');
     }
     text(out.join("people.jsonl"), &people)?;
@@ -375,9 +478,9 @@ pub fn write_sequence(
     let summary = SequenceSummary {
         frames: per_frame.len(),
         path_length: gt.path_length(),
-        mean_person_share: per_frame.iter().map(|f| f.1).sum::<f64>() / n,
-        max_person_share: per_frame.iter().map(|f| f.1).fold(0.0, f64::max),
-        mean_valid_depth: per_frame.iter().map(|f| f.2).sum::<f64>() / n,
+        mean_person_share: per_frame.iter().map(|f| f.person_share).sum::<f64>() / n,
+        max_person_share: per_frame.iter().map(|f| f.person_share).fold(0.0, f64::max),
+        mean_valid_depth: per_frame.iter().map(|f| f.valid_depth).sum::<f64>() / n,
     };
     let (t0, q0) = pose_parts(&gt.poses[0].world_from_cam);
     let json = serde_json::json!({
@@ -385,6 +488,7 @@ pub fn write_sequence(
         "config": config,
         "thermal_polarity": config.polarity.as_str(),
         "summary": summary,
+        "interrupted": interrupted,
         "first_pose": {"t": t0, "q_xyzw": q0},
     });
     let pretty = serde_json::to_string_pretty(&json).map_err(|e| SynthError::Output {
