@@ -3,7 +3,8 @@
 //!
 //! - Always `-O2`, also in dev and test profiles (Ceres AutoDiff at -O0 is very slow).
 //! - `-Wall -Wextra` for our code; third-party headers come in with `-isystem`, so only our
-//!   own warnings show. `RDH_WERROR=1` turns warnings into errors (for CI).
+//!   own warnings show. `RDH_WERROR=1` turns warnings into errors (for CI);
+//!   `RDH_SANITIZE=address,undefined` instruments the core (`scripts/test-sanitize`).
 //! - Reruns only when `cpp/` or `src/ffi.rs` change.
 //! - Libraries are found with pkg-config (`opencv4`, `pcl_common`, `pcl_filters`, `octomap`,
 //!   `eigen3`); Ceres has no .pc file, so `ceres` and `glog` are linked by name after checking
@@ -125,6 +126,7 @@ fn main() {
     println!("cargo:rerun-if-changed=cpp");
     println!("cargo:rerun-if-changed=src/ffi.rs");
     println!("cargo:rerun-if-env-changed=RDH_WERROR");
+    println!("cargo:rerun-if-env-changed=RDH_SANITIZE");
 
     let mut deps = Deps::default();
     deps.probe("eigen3", Some(&[]));
@@ -164,6 +166,16 @@ fn main() {
     }
     if std::env::var_os("RDH_WERROR").is_some_and(|v| v != "0" && !v.is_empty()) {
         build.flag("-Werror");
+    }
+    // RDH_SANITIZE=address,undefined (scripts/test-sanitize): the C++ core is instrumented and
+    // every binary of this package links the sanitiser runtimes; a report stops the process.
+    if let Some(list) = std::env::var("RDH_SANITIZE").ok().filter(|v| !v.is_empty()) {
+        build
+            .flag(format!("-fsanitize={list}"))
+            .flag("-fno-sanitize-recover=all")
+            .flag("-fno-omit-frame-pointer")
+            .flag("-g");
+        println!("cargo:rustc-link-arg=-fsanitize={list}");
     }
     // The static library is announced first, so the shared libraries it needs follow it on the
     // linker's command line.

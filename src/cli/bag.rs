@@ -192,8 +192,7 @@ fn frames(args: &FramesArgs, quiet: bool) -> Result<()> {
         }),
         thermal_counts: rig
             .as_ref()
-            .and_then(|r| r.thermal)
-            .is_some_and(|t| t.encoding.is_radiometric()),
+            .is_some_and(rdhslam::core::Rig::has_radiometric_thermal),
         sizes: rig.as_ref().map(rdhslam::bag::frames::ImageSizes::of),
     };
     let spinner = index_spinner(quiet || args.json, "indexing");

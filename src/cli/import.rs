@@ -105,10 +105,7 @@ pub fn run(args: &ImportArgs, quiet: bool) -> Result<()> {
         temp_max: t.temp_max,
         polarity: t.polarity,
     });
-    let keep_counts = rig
-        .as_ref()
-        .and_then(|r| r.thermal)
-        .is_some_and(|t| t.encoding.is_radiometric());
+    let keep_counts = rig.as_ref().is_some_and(Rig::has_radiometric_thermal);
     let sizes = rig.as_ref().map(|r| {
         [
             Some((r.rgb.width, r.rgb.height)),

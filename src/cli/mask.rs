@@ -204,7 +204,7 @@ pub fn run(args: &MaskArgs, quiet: bool) -> Result<()> {
     let s = settings(args)?;
     let mut registrar = Registrar::new(&rig, &RegisterOptions::default())?;
     let mut masker = Masker::new(&rig, &s)?;
-    let radiometric = rig.thermal.is_some_and(|t| t.encoding.is_radiometric());
+    let radiometric = rig.has_radiometric_thermal();
     let mut counts = rdh_core::image::Image::new(0, 0, 1);
     prepare(&args.out, &["mask", "overlay"], args.force)?;
     let n = args.frames.unwrap_or(seq.len()).min(seq.len());

@@ -544,9 +544,8 @@ impl<'a> Preparer<'a> {
             registrar,
             masker,
             counts: rig
-                .thermal
-                .filter(|t| t.encoding.is_radiometric())
-                .map(|_| rdh_core::image::Image::new(0, 0, 1)),
+                .has_radiometric_thermal()
+                .then(|| rdh_core::image::Image::new(0, 0, 1)),
             undistorter: Undistorter::new(&rig.depth)?,
         })
     }

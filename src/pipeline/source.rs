@@ -130,7 +130,7 @@ pub fn open_source(
                 temp_max: t.temp_max,
                 polarity: t.polarity,
             }),
-            thermal_counts: rig.thermal.is_some_and(|t| t.encoding.is_radiometric()),
+            thermal_counts: rig.has_radiometric_thermal(),
             sizes: Some(rdh_bag::frames::ImageSizes::of(rig)),
         };
         let frames = BagFrames::open(input, &options, &mut |_| {})

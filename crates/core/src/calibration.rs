@@ -304,6 +304,12 @@ impl Reader<'_> {
 }
 
 impl Rig {
+    /// The rig has a thermal camera whose pixels are radiometric counts (16-bit), not 8-bit
+    /// grey levels.
+    pub fn has_radiometric_thermal(&self) -> bool {
+        self.thermal.is_some_and(|t| t.encoding.is_radiometric())
+    }
+
     /// Read a calibration file.
     pub fn read(path: &Path) -> Result<Rig> {
         let text = std::fs::read_to_string(path).map_err(|e| CoreError::io(path, e))?;
