@@ -90,6 +90,26 @@ impl<'a> Reader<'a> {
     /// An opencv-matrix of `rows` x `cols` finite values, row-major.
     pub fn matrix(&self, key: &str, rows: usize, cols: usize) -> Result<Vec<f64>> {
         let node = self.required(key)?;
+        // The header's shape is checked before OpenCV reads the matrix: the error then says
+        // which shape the file has, and a damaged header's size never reaches OpenCV.
+        if node.is_map()? {
+            let dim = |name: &str| -> Result<Option<i32>> {
+                let d = node.get(name)?;
+                Ok(if d.is_int()? { Some(d.to_i32()?) } else { None })
+            };
+            let (r, c) = (dim("rows")?, dim("cols")?);
+            if (r, c) != (Some(rows as i32), Some(cols as i32)) {
+                let shown = |d: Option<i32>| d.map_or("?".to_string(), |v| v.to_string());
+                return Err(self.bad(
+                    key,
+                    format!(
+                        "expected {rows}x{cols} values, the matrix header says {}x{}",
+                        shown(r),
+                        shown(c)
+                    ),
+                ));
+            }
+        }
         let mat = node
             .mat()
             .map_err(|_| self.bad(key, "expected an opencv-matrix"))?;
