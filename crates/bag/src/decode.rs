@@ -69,13 +69,14 @@ fn raw(data: &[u8], topic: &TopicInfo) -> Result<Image, DecodeError> {
     };
     let row = m.width as usize * bytes_per_pixel;
     if (m.step as usize) < row || img.data.len() < m.step as usize * m.height as usize {
+        // In u128: a damaged width and height multiply beyond 64 bits.
         return Err(format!(
             "{}x{} {} needs {} bytes per row and {} bytes, the message has step {} and {} bytes",
             m.width,
             m.height,
             m.encoding,
             row,
-            row * m.height as usize,
+            row as u128 * u128::from(m.height),
             m.step,
             img.data.len()
         ));

@@ -1,16 +1,16 @@
 //! The few message types a rig records, decoded from either serialisation: `std_msgs/Header`,
 //! `sensor_msgs/Image`, `sensor_msgs/CompressedImage` and `sensor_msgs/CameraInfo`.
 //!
-//! ROS 2 messages are CDR and go through the `cdr` crate; ROS 1 messages are packed
-//! little-endian with `uint32` lengths (a header carries a `seq` field ROS 2 dropped) and are
-//! read here directly: the layout is the message definition read field by field.
+//! ROS 2 messages are CDR (aligned fields, either byte order); ROS 1 messages are packed
+//! little-endian with `uint32` lengths (a header carries a `seq` field ROS 2 dropped). Both
+//! are read here directly, the message definition field by field, with every length checked
+//! against the bytes left.
 //!
 //! Header stamps become seconds through their decimal text (`sec.nnnnnnnnn` parsed as `f64`),
 //! so a stamp recorded from a list's `1.033333` comes back as exactly the `f64` that parsing
 //! `1.033333` gives.
 
 use crate::reader::Serialization;
-use serde::Deserialize;
 
 /// A header: stamp and frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -183,93 +183,146 @@ impl<'a> Ros1<'a> {
 
 // ---- ROS 2 (CDR) ----
 
-#[derive(Deserialize)]
-struct CdrTime {
-    sec: i32,
-    nanosec: u32,
+/// A CDR (XCDR1) message read field by field. The 4-byte encapsulation header gives the byte
+/// order; a primitive is aligned to its size, counted from after that header. Every length is
+/// checked against the bytes left before anything is allocated (a generic CDR deserialiser
+/// allocates a string's or a sequence's announced length first, so a damaged length of 4 GB
+/// in a small message would be allocated and zeroed).
+struct Cdr<'a> {
+    data: &'a [u8],
+    pos: usize,
+    little_endian: bool,
 }
 
-#[derive(Deserialize)]
-struct CdrHeader {
-    stamp: CdrTime,
-    frame_id: String,
-}
-
-impl From<CdrHeader> for Header {
-    fn from(h: CdrHeader) -> Header {
-        Header {
-            sec: i64::from(h.stamp.sec),
-            nanosec: h.stamp.nanosec,
-            frame_id: h.frame_id,
-        }
+impl<'a> Cdr<'a> {
+    fn new(data: &'a [u8]) -> Result<Cdr<'a>, DecodeError> {
+        let Some(h) = data.get(..4) else {
+            return Err(format!(
+                "not a valid CDR message: {} bytes, shorter than the 4-byte encapsulation header",
+                data.len()
+            ));
+        };
+        // CDR_BE 0x0000, CDR_LE 0x0001 and their parameter-list forms 0x0002, 0x0003 (the
+        // same layout for these plain structs).
+        let little_endian = match (h[0], h[1]) {
+            (0, 0) | (0, 2) => false,
+            (0, 1) | (0, 3) => true,
+            (a, b) => {
+                return Err(format!(
+                    "not a valid CDR message: unknown encapsulation {a:#04x} {b:#04x}"
+                ))
+            }
+        };
+        Ok(Cdr {
+            data: &data[4..],
+            pos: 0,
+            little_endian,
+        })
     }
-}
 
-#[derive(Deserialize)]
-struct CdrImageMeta {
-    header: CdrHeader,
-    height: u32,
-    width: u32,
-    encoding: String,
-    is_bigendian: u8,
-    step: u32,
-}
-
-#[derive(Deserialize)]
-struct CdrImage {
-    meta: CdrImageMeta,
-    #[serde(with = "serde_bytes")]
-    data: Vec<u8>,
-}
-
-#[derive(Deserialize)]
-struct CdrCompressed {
-    header: CdrHeader,
-    format: String,
-    #[serde(with = "serde_bytes")]
-    data: Vec<u8>,
-}
-
-#[derive(Deserialize)]
-struct CdrCompressedMeta {
-    header: CdrHeader,
-    format: String,
-}
-
-#[derive(Deserialize)]
-struct CdrCameraInfo {
-    header: CdrHeader,
-    height: u32,
-    width: u32,
-    distortion_model: String,
-    d: Vec<f64>,
-    k: [f64; 9],
-    r: [f64; 9],
-    p: [f64; 12],
-}
-
-impl From<CdrImageMeta> for ImageMeta {
-    fn from(m: CdrImageMeta) -> ImageMeta {
-        ImageMeta {
-            header: m.header.into(),
-            height: m.height,
-            width: m.width,
-            encoding: m.encoding,
-            is_bigendian: m.is_bigendian != 0,
-            step: m.step,
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], DecodeError> {
+        let left = self.data.len() - self.pos;
+        if n > left {
+            return Err(format!(
+                "not a valid CDR message: it ends inside `{what}` (needs {n} bytes, {left} left)"
+            ));
         }
+        let s = &self.data[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
     }
-}
 
-fn cdr<'de, T: Deserialize<'de>>(data: &[u8]) -> Result<T, DecodeError> {
-    cdr::deserialize::<T>(data).map_err(|e| format!("not a valid CDR message of this type: {e}"))
+    fn align(&mut self, to: usize, what: &str) -> Result<(), DecodeError> {
+        let pad = (to - self.pos % to) % to;
+        self.take(pad, what).map(|_| ())
+    }
+
+    fn array<const N: usize>(&mut self, what: &str) -> Result<[u8; N], DecodeError> {
+        self.align(N, what)?;
+        let mut b = [0u8; N];
+        b.copy_from_slice(self.take(N, what)?);
+        if !self.little_endian {
+            b.reverse();
+        }
+        Ok(b)
+    }
+
+    fn u8(&mut self, what: &str) -> Result<u8, DecodeError> {
+        Ok(self.take(1, what)?[0])
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, DecodeError> {
+        Ok(u32::from_le_bytes(self.array(what)?))
+    }
+
+    fn i32(&mut self, what: &str) -> Result<i32, DecodeError> {
+        Ok(i32::from_le_bytes(self.array(what)?))
+    }
+
+    fn f64(&mut self, what: &str) -> Result<f64, DecodeError> {
+        Ok(f64::from_le_bytes(self.array(what)?))
+    }
+
+    /// A sequence length whose `item_bytes`-byte items must fit in what is left.
+    fn len(&mut self, item_bytes: usize, what: &str) -> Result<usize, DecodeError> {
+        let n = self.u32(what)? as usize;
+        let left = self.data.len() - self.pos;
+        if n > left / item_bytes.max(1) {
+            return Err(format!(
+                "not a valid CDR message: `{what}` announces {n} items, only {left} bytes left"
+            ));
+        }
+        Ok(n)
+    }
+
+    fn bytes(&mut self, what: &str) -> Result<&'a [u8], DecodeError> {
+        let n = self.len(1, what)?;
+        self.take(n, what)
+    }
+
+    /// A string: its length counts the terminating NUL.
+    fn string(&mut self, what: &str) -> Result<String, DecodeError> {
+        let b = self.bytes(what)?;
+        let text = b.strip_suffix(&[0]).unwrap_or(b);
+        String::from_utf8(text.to_vec())
+            .map_err(|_| format!("not a valid CDR message: `{what}` is not UTF-8"))
+    }
+
+    fn header(&mut self) -> Result<Header, DecodeError> {
+        let sec = self.i32("header.stamp.sec")?;
+        let nanosec = self.u32("header.stamp.nanosec")?;
+        Ok(Header {
+            sec: i64::from(sec),
+            nanosec,
+            frame_id: self.string("header.frame_id")?,
+        })
+    }
+
+    fn image_meta(&mut self) -> Result<ImageMeta, DecodeError> {
+        Ok(ImageMeta {
+            header: self.header()?,
+            height: self.u32("height")?,
+            width: self.u32("width")?,
+            encoding: self.string("encoding")?,
+            is_bigendian: self.u8("is_bigendian")? != 0,
+            step: self.u32("step")?,
+        })
+    }
+
+    fn f64s<const N: usize>(&mut self, what: &str) -> Result<[f64; N], DecodeError> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64(what)?;
+        }
+        Ok(out)
+    }
 }
 
 /// The header of any message that starts with one (all the image and camera messages).
 pub fn decode_header(data: &[u8], s: Serialization) -> Result<Header, DecodeError> {
     match s {
         Serialization::Ros1 => Ros1 { data, pos: 0 }.header(),
-        Serialization::Cdr => cdr::<CdrHeader>(data).map(Header::from),
+        Serialization::Cdr => Cdr::new(data)?.header(),
     }
 }
 
@@ -277,7 +330,7 @@ pub fn decode_header(data: &[u8], s: Serialization) -> Result<Header, DecodeErro
 pub fn decode_image_meta(data: &[u8], s: Serialization) -> Result<ImageMeta, DecodeError> {
     match s {
         Serialization::Ros1 => Ros1 { data, pos: 0 }.image_meta(),
-        Serialization::Cdr => cdr::<CdrImageMeta>(data).map(ImageMeta::from),
+        Serialization::Cdr => Cdr::new(data)?.image_meta(),
     }
 }
 
@@ -291,11 +344,10 @@ pub fn decode_image(data: &[u8], s: Serialization) -> Result<Image, DecodeError>
             Ok(Image { meta, data: pixels })
         }
         Serialization::Cdr => {
-            let m = cdr::<CdrImage>(data)?;
-            Ok(Image {
-                meta: m.meta.into(),
-                data: m.data,
-            })
+            let mut r = Cdr::new(data)?;
+            let meta = r.image_meta()?;
+            let pixels = r.bytes("data")?.to_vec();
+            Ok(Image { meta, data: pixels })
         }
     }
 }
@@ -311,8 +363,8 @@ pub fn decode_compressed_meta(
             Ok((r.header()?, r.string("format")?))
         }
         Serialization::Cdr => {
-            let m = cdr::<CdrCompressedMeta>(data)?;
-            Ok((m.header.into(), m.format))
+            let mut r = Cdr::new(data)?;
+            Ok((r.header()?, r.string("format")?))
         }
     }
 }
@@ -344,42 +396,25 @@ pub fn decode_compressed(
             })
         }
         Serialization::Cdr => {
-            if partial {
-                let (header, format) = decode_compressed_meta(data, s)?;
-                // The data field follows the format string at the next 4-byte boundary.
-                let start = cdr_data_offset(data, &header, &format);
-                let bytes = start
-                    .and_then(|o| data.get(o..))
-                    .map(<[u8]>::to_vec)
-                    .unwrap_or_default();
-                return Ok(CompressedImage {
-                    header,
-                    format,
-                    data: bytes,
-                });
+            let mut r = Cdr::new(data)?;
+            let header = r.header()?;
+            let format = r.string("format")?;
+            let len = r.u32("data")? as usize;
+            let available = r.data.len() - r.pos;
+            if len > available && !partial {
+                return Err(format!(
+                    "not a valid CDR message: it ends inside `data` ({len} bytes announced, \
+                     {available} present)"
+                ));
             }
-            let m = cdr::<CdrCompressed>(data)?;
+            let bytes = r.take(len.min(available), "data")?.to_vec();
             Ok(CompressedImage {
-                header: m.header.into(),
-                format: m.format,
-                data: m.data,
+                header,
+                format,
+                data: bytes,
             })
         }
     }
-}
-
-/// Offset of a CDR CompressedImage's data bytes (after their length).
-fn cdr_data_offset(data: &[u8], header: &Header, format: &str) -> Option<usize> {
-    let align = |p: usize, a: usize| p.div_ceil(a) * a;
-    // 4 encapsulation bytes, then positions count from 0 after them.
-    let mut p = 8; // stamp
-    p += 4 + header.frame_id.len() + 1;
-    p = align(p, 4);
-    p += 4 + format.len() + 1;
-    p = align(p, 4);
-    p += 4;
-    let off = 4 + p;
-    (off <= data.len()).then_some(off)
 }
 
 /// A `sensor_msgs/CameraInfo`.
@@ -411,16 +446,25 @@ pub fn decode_camera_info(data: &[u8], s: Serialization) -> Result<CameraInfo, D
             })
         }
         Serialization::Cdr => {
-            let m = cdr::<CdrCameraInfo>(data)?;
+            let mut r = Cdr::new(data)?;
+            let header = r.header()?;
+            let height = r.u32("height")?;
+            let width = r.u32("width")?;
+            let distortion_model = r.string("distortion_model")?;
+            let n = r.len(8, "d")?;
+            let mut d = Vec::with_capacity(n);
+            for _ in 0..n {
+                d.push(r.f64("d")?);
+            }
             Ok(CameraInfo {
-                header: m.header.into(),
-                height: m.height,
-                width: m.width,
-                distortion_model: m.distortion_model,
-                d: m.d,
-                k: m.k,
-                r: m.r,
-                p: m.p,
+                header,
+                height,
+                width,
+                distortion_model,
+                d,
+                k: r.f64s::<9>("k")?,
+                r: r.f64s::<9>("r")?,
+                p: r.f64s::<12>("p")?,
             })
         }
     }

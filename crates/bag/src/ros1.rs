@@ -243,19 +243,25 @@ impl Ros1Reader {
     ) -> std::result::Result<Vec<u8>, Damage> {
         let size = header.u32("size").map_err(|m| self.damage(at, m))? as usize;
         let compression = header.text("compression").map_err(|m| self.damage(at, m))?;
+        // The announced size is only a hint for the buffer (a damaged one must not reserve
+        // gigabytes), and decompression stops one byte past it: a damaged stream cannot
+        // inflate beyond what the header promised.
+        let limit = size as u64 + 1;
+        let hint = size.min(data.len().saturating_mul(8)).min(1 << 26);
         let out = match compression.as_str() {
             "none" => data,
             "bz2" => {
-                let mut out = Vec::with_capacity(size);
+                let mut out = Vec::with_capacity(hint);
                 bzip2::read::BzDecoder::new(&data[..])
+                    .take(limit)
                     .read_to_end(&mut out)
                     .map_err(|e| self.damage(at, format!("bz2 chunk: {e}")))?;
                 out
             }
             "lz4" => {
-                let mut out = Vec::with_capacity(size);
+                let mut out = Vec::with_capacity(hint);
                 lz4::Decoder::new(&data[..])
-                    .and_then(|mut d| d.read_to_end(&mut out))
+                    .and_then(|d| d.take(limit).read_to_end(&mut out))
                     .map_err(|e| self.damage(at, format!("lz4 chunk: {e}")))?;
                 out
             }
