@@ -6,12 +6,15 @@
 namespace rdh::map {
 namespace {
 
-int cell_col(double x, int width) {
-  return static_cast<int>(std::floor(x * kGridCols / std::max(width, 1)));
+// A cell index, -1 or `cells` outside the grid. Clamped before the conversion: a position far
+// outside the image (a loaded map's keypoint, a wide search radius) must not overflow int.
+int cell_of(double v, int size, int cells) {
+  const double c = std::floor(v * cells / std::max(size, 1));
+  if (!(c >= 0.0)) return -1;
+  return c >= cells ? cells : static_cast<int>(c);
 }
-int cell_row(double y, int height) {
-  return static_cast<int>(std::floor(y * kGridRows / std::max(height, 1)));
-}
+int cell_col(double x, int width) { return cell_of(x, width, kGridCols); }
+int cell_row(double y, int height) { return cell_of(y, height, kGridRows); }
 
 }  // namespace
 

@@ -319,14 +319,17 @@ void check_references(const Reader& r, const std::map<Id, KeyFrame>& keyframes,
         r.fail(who + " refers to an unknown map point " + std::to_string(p));
       }
     }
-    // A culled keyframe's pose follows parents to a good keyframe; no cycles.
+    // A culled keyframe's pose follows parents to a good keyframe; no cycles. The parents on
+    // the way may come later in id order, so their ids are checked here, not only in their
+    // own turn.
     const KeyFrame* k = &kf;
     std::size_t hops = 0;
     while (k->bad) {
-      if (k->parent == kNone || ++hops > keyframes.size()) {
+      const auto parent = keyframes.find(k->parent);
+      if (parent == keyframes.end() || ++hops > keyframes.size()) {
         r.fail(who + " is culled but its parents never reach a kept keyframe");
       }
-      k = &keyframes.at(k->parent);
+      k = &parent->second;
     }
   }
   for (const auto& [id, p] : points) {

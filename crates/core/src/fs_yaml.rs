@@ -22,12 +22,16 @@ pub struct Reader<'a> {
 impl<'a> Reader<'a> {
     /// The node at `key`, None when absent.
     pub fn node(&self, key: &str) -> Result<Option<FileNode>> {
-        let node = self.fs.get(key)?;
-        Ok(if node.empty()? || node.is_none()? {
-            None
-        } else {
-            Some(node)
-        })
+        // OpenCV's own message (an assertion in persistence.cpp) would not name the file.
+        let opencv = |e: opencv::Error| self.bad(key, format!("unreadable: {}", e.message));
+        let node = self.fs.get(key).map_err(opencv)?;
+        Ok(
+            if node.empty().map_err(opencv)? || node.is_none().map_err(opencv)? {
+                None
+            } else {
+                Some(node)
+            },
+        )
     }
 
     /// Whether `key` is present.
@@ -182,6 +186,16 @@ impl<'a> Reader<'a> {
                 path: path.to_path_buf(),
                 line: 0,
                 message: "not an OpenCV FileStorage YAML file".into(),
+            });
+        }
+        // Keys are looked up in the top-level map; a document that is a list or a scalar has
+        // none (and OpenCV asserts on the lookup).
+        let root = fs.root(0)?;
+        if !(root.is_map()? || root.empty()? || root.is_none()?) {
+            return Err(CoreError::Parse {
+                path: path.to_path_buf(),
+                line: 0,
+                message: "the document is not a map of `key: value` lines".into(),
             });
         }
         Ok(Reader { fs, path })

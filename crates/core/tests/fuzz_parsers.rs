@@ -346,3 +346,19 @@ fn image_readers_survive_mutated_and_random_pngs() {
         std::fs::write(path, good).unwrap();
     }
 }
+
+/// Found by the settings fuzzing: a document whose top level is a list or a scalar made
+/// OpenCV assert on the first key lookup, an error that did not name the file.
+#[test]
+fn document_that_is_not_a_map_is_an_error_naming_the_file() {
+    let path = Path::new("fuzz/list.yaml");
+    for text in [
+        "%YAML:1.0\n---\n- 1\n- 2\n",
+        "%YAML:1.0\n---\n42\n",
+        "%YAML:1.0\n---\n[depth_width, 512]\n",
+    ] {
+        let err = Rig::parse(text, path).expect_err("a list parsed as a rig");
+        println!("{err}");
+        names_file(&err, path, "top-level list");
+    }
+}
