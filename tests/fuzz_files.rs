@@ -123,7 +123,7 @@ const HEADER: usize = 20;
 
 /// Rewrite the payload length and checksum after editing the payload, so the damage reaches
 /// the parser behind the checks.
-fn reseal(bytes: &mut Vec<u8>) {
+fn reseal(bytes: &mut [u8]) {
     if bytes.len() < HEADER + 8 {
         return;
     }
