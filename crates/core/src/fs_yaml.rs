@@ -94,15 +94,17 @@ impl<'a> Reader<'a> {
     /// An opencv-matrix of `rows` x `cols` finite values, row-major.
     pub fn matrix(&self, key: &str, rows: usize, cols: usize) -> Result<Vec<f64>> {
         let node = self.required(key)?;
-        // The header's shape is checked before OpenCV reads the matrix: the error then says
-        // which shape the file has, and a damaged header's size never reaches OpenCV.
+        // The header's size is checked before OpenCV reads the matrix: the error then says
+        // which size the file has, and a damaged header's size never reaches OpenCV. The
+        // product only: a 5x1 distortion vector is as good as a 1x5 one.
         if node.is_map()? {
             let dim = |name: &str| -> Result<Option<i32>> {
                 let d = node.get(name)?;
                 Ok(if d.is_int()? { Some(d.to_i32()?) } else { None })
             };
             let (r, c) = (dim("rows")?, dim("cols")?);
-            if (r, c) != (Some(rows as i32), Some(cols as i32)) {
+            let total = r.zip(c).map(|(r, c)| i64::from(r) * i64::from(c));
+            if total != Some((rows * cols) as i64) {
                 let shown = |d: Option<i32>| d.map_or("?".to_string(), |v| v.to_string());
                 return Err(self.bad(
                     key,

@@ -362,3 +362,16 @@ fn document_that_is_not_a_map_is_an_error_naming_the_file() {
         names_file(&err, path, "top-level list");
     }
 }
+
+/// The size check on matrix headers compares element counts: a transposed vector (5x1
+/// distortion, 1x3 translation) reads as before.
+#[test]
+fn transposed_vectors_still_read() {
+    let seed = &calibration_seeds()[2];
+    let distortion = seed.replace("rows: 1\n   cols: 5", "rows: 5\n   cols: 1");
+    assert_ne!(&distortion, seed, "no distortion header found");
+    let text = distortion.replacen("rows: 3\n   cols: 1", "rows: 1\n   cols: 3", 1);
+    assert_ne!(text, distortion, "no translation header found");
+    let rig = Rig::parse(&text, Path::new("fuzz/transposed.yaml")).unwrap();
+    assert_eq!(rig, Rig::parse(seed, Path::new("fuzz/seed.yaml")).unwrap());
+}
