@@ -22,12 +22,16 @@ pub struct Reader<'a> {
 impl<'a> Reader<'a> {
     /// The node at `key`, None when absent.
     pub fn node(&self, key: &str) -> Result<Option<FileNode>> {
-        let node = self.fs.get(key)?;
-        Ok(if node.empty()? || node.is_none()? {
-            None
-        } else {
-            Some(node)
-        })
+        // OpenCV's own message (an assertion in persistence.cpp) would not name the file.
+        let opencv = |e: opencv::Error| self.bad(key, format!("unreadable: {}", e.message));
+        let node = self.fs.get(key).map_err(opencv)?;
+        Ok(
+            if node.empty().map_err(opencv)? || node.is_none().map_err(opencv)? {
+                None
+            } else {
+                Some(node)
+            },
+        )
     }
 
     /// Whether `key` is present.
@@ -90,6 +94,28 @@ impl<'a> Reader<'a> {
     /// An opencv-matrix of `rows` x `cols` finite values, row-major.
     pub fn matrix(&self, key: &str, rows: usize, cols: usize) -> Result<Vec<f64>> {
         let node = self.required(key)?;
+        // The header's size is checked before OpenCV reads the matrix: the error then says
+        // which size the file has, and a damaged header's size never reaches OpenCV. The
+        // product only: a 5x1 distortion vector is as good as a 1x5 one.
+        if node.is_map()? {
+            let dim = |name: &str| -> Result<Option<i32>> {
+                let d = node.get(name)?;
+                Ok(if d.is_int()? { Some(d.to_i32()?) } else { None })
+            };
+            let (r, c) = (dim("rows")?, dim("cols")?);
+            let total = r.zip(c).map(|(r, c)| i64::from(r) * i64::from(c));
+            if total != Some((rows * cols) as i64) {
+                let shown = |d: Option<i32>| d.map_or("?".to_string(), |v| v.to_string());
+                return Err(self.bad(
+                    key,
+                    format!(
+                        "expected {rows}x{cols} values, the matrix header says {}x{}",
+                        shown(r),
+                        shown(c)
+                    ),
+                ));
+            }
+        }
         let mat = node
             .mat()
             .map_err(|_| self.bad(key, "expected an opencv-matrix"))?;
@@ -162,6 +188,16 @@ impl<'a> Reader<'a> {
                 path: path.to_path_buf(),
                 line: 0,
                 message: "not an OpenCV FileStorage YAML file".into(),
+            });
+        }
+        // Keys are looked up in the top-level map; a document that is a list or a scalar has
+        // none (and OpenCV asserts on the lookup).
+        let root = fs.root(0)?;
+        if !(root.is_map()? || root.empty()? || root.is_none()?) {
+            return Err(CoreError::Parse {
+                path: path.to_path_buf(),
+                line: 0,
+                message: "the document is not a map of `key: value` lines".into(),
             });
         }
         Ok(Reader { fs, path })
