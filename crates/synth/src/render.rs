@@ -7,7 +7,7 @@
 //! only the objects whose bounding spheres meet the cone are tested for the tile's pixels.
 //! Rendering is parallel over rows (rayon) and deterministic.
 
-use crate::scene::{ObjectClass, Scene};
+use crate::scene::{ObjectClass, RayOrigin, Scene};
 use nalgebra::{Point2, Point3, Vector3};
 use rayon::prelude::*;
 use rdh_core::{PinholeCamera, Pose};
@@ -160,7 +160,7 @@ impl RayTable {
     pub fn render(&self, scene: &Scene, world_from_cam: &Pose, what: Channels) -> CameraRender {
         let (w, h) = (self.camera.width, self.camera.height);
         let candidates = self.candidates(scene, world_from_cam);
-        let origin = Point3::from(world_from_cam.translation.vector);
+        let origin = scene.ray_origin(&Point3::from(world_from_cam.translation.vector));
         let rot = world_from_cam.rotation.to_rotation_matrix();
         let mut pixels = vec![PixelSample::EMPTY; w * h];
         pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
@@ -209,7 +209,7 @@ impl RayTable {
             .map(|i| self.rays[i].is_some() && edge(i % w, i / w))
             .collect();
         let candidates = self.candidates(scene, world_from_cam);
-        let origin = Point3::from(world_from_cam.translation.vector);
+        let origin = scene.ray_origin(&Point3::from(world_from_cam.translation.vector));
         let rot = world_from_cam.rotation.to_rotation_matrix();
         let step = 1.0 / k as f64;
         render
@@ -262,13 +262,13 @@ impl RayTable {
 /// nothing).
 fn shade(
     scene: &Scene,
-    origin: &Point3<f64>,
+    origin: &RayOrigin,
     d: &Vector3<f64>,
     list: &[u32],
     hint: &mut Option<u32>,
     what: Channels,
 ) -> PixelSample {
-    let Some((id, hit)) = scene.trace_hinted(origin, d, list, f64::INFINITY, *hint) else {
+    let Some((id, hit)) = scene.trace_from(origin, d, list, f64::INFINITY, *hint) else {
         return PixelSample {
             valid_ray: true,
             ..PixelSample::EMPTY

@@ -233,6 +233,21 @@ pub struct Scene {
     bounds: Vec<Option<(Point3<f64>, f64)>>,
 }
 
+/// The terms of every object's ray tests that depend only on the ray origin
+/// ([`Scene::ray_origin`]).
+#[derive(Debug, Clone)]
+pub struct RayOrigin {
+    o: Point3<f64>,
+    objects: Vec<OriginObject>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct OriginObject {
+    terms: OriginTerms,
+    /// Bounding sphere: centre minus origin, its squared norm, radius².
+    bound: Option<(Vector3<f64>, f64, f64)>,
+}
+
 /// The appearance of a surface point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceSample {
@@ -289,15 +304,88 @@ impl Shape {
     /// Nearest intersection with `t` in (T_MIN, t_max).
     #[inline]
     pub fn intersect(&self, o: &Point3<f64>, d: &Vector3<f64>, t_max: f64) -> Option<Hit> {
+        self.intersect_from(&self.origin_terms(o), o, d, t_max)
+    }
+
+    /// The terms of [`Shape::intersect`] that depend on the ray origin `o` only.
+    fn origin_terms(&self, o: &Point3<f64>) -> OriginTerms {
         match self {
-            Shape::Room { min, max } => room_hit(min, max, o, d, t_max),
+            Shape::Room { min, max } => OriginTerms::Room {
+                to_min: [min[0] - o[0], min[1] - o[1], min[2] - o[2]],
+                to_max: [max[0] - o[0], max[1] - o[1], max[2] - o[2]],
+            },
             Shape::Cuboid {
+                world_from_local, ..
+            } => OriginTerms::Local {
+                lo: world_from_local.inverse_transform_point(o),
+            },
+            Shape::Board {
+                world_from_board, ..
+            } => OriginTerms::Local {
+                lo: world_from_board.inverse_transform_point(o),
+            },
+            Shape::Sphere { center, radius } => {
+                let oc = o - center;
+                OriginTerms::Sphere {
+                    c: oc.norm_squared() - radius * radius,
+                    oc,
+                }
+            }
+            Shape::Capsule {
                 world_from_local,
-                half,
+                length,
+                radius,
             } => {
                 let lo = world_from_local.inverse_transform_point(o);
+                let o = lo.coords;
+                let r = *radius;
+                let cap = |cz: f64| {
+                    let oc = Vector3::new(o.x, o.y, o.z - cz);
+                    (oc, oc.norm_squared() - r * r)
+                };
+                OriginTerms::Capsule {
+                    lo,
+                    c: o.x * o.x + o.y * o.y - r * r,
+                    caps: [cap(0.0), cap(*length)],
+                }
+            }
+            Shape::Ellipsoid {
+                world_from_local,
+                radii,
+            } => {
+                let lo = world_from_local.inverse_transform_point(o).coords;
+                let so = lo.component_div(radii);
+                OriginTerms::Ellipsoid {
+                    c: so.norm_squared() - 1.0 * 1.0,
+                    so,
+                }
+            }
+        }
+    }
+
+    /// [`Shape::intersect`] with the origin's terms computed beforehand (`terms` must be
+    /// `self.origin_terms(o)`).
+    #[inline]
+    fn intersect_from(
+        &self,
+        terms: &OriginTerms,
+        o: &Point3<f64>,
+        d: &Vector3<f64>,
+        t_max: f64,
+    ) -> Option<Hit> {
+        match (self, terms) {
+            (Shape::Room { .. }, OriginTerms::Room { to_min, to_max }) => {
+                room_hit(to_min, to_max, o, d, t_max)
+            }
+            (
+                Shape::Cuboid {
+                    world_from_local,
+                    half,
+                },
+                OriginTerms::Local { lo },
+            ) => {
                 let ld = world_from_local.inverse_transform_vector(d);
-                let (t, axis, sign) = slab(&lo, &ld, half, t_max)?;
+                let (t, axis, sign) = slab(lo, &ld, half, t_max)?;
                 let p = lo + ld * t;
                 let mut n = Vector3::zeros();
                 n[axis] = sign;
@@ -310,8 +398,8 @@ impl Shape {
                     face: (2 * axis + usize::from(sign > 0.0)) as u8,
                 })
             }
-            Shape::Sphere { center, radius } => {
-                let t = sphere_t(&(o - center), d, *radius)?;
+            (Shape::Sphere { center, radius }, OriginTerms::Sphere { oc, c }) => {
+                let t = sphere_t_c(oc, *c, d)?;
                 if t >= t_max {
                     return None;
                 }
@@ -325,14 +413,16 @@ impl Shape {
                     face: 0,
                 })
             }
-            Shape::Capsule {
-                world_from_local,
-                length,
-                radius,
-            } => {
-                let lo = world_from_local.inverse_transform_point(o);
+            (
+                Shape::Capsule {
+                    world_from_local,
+                    length,
+                    radius,
+                },
+                OriginTerms::Capsule { lo, c, caps },
+            ) => {
                 let ld = world_from_local.inverse_transform_vector(d);
-                let (t, n) = capsule_hit(&lo.coords, &ld, *length, *radius)?;
+                let (t, n) = capsule_hit(&lo.coords, *c, caps, &ld, *length, *radius)?;
                 if t >= t_max {
                     return None;
                 }
@@ -345,15 +435,16 @@ impl Shape {
                     face: 0,
                 })
             }
-            Shape::Ellipsoid {
-                world_from_local,
-                radii,
-            } => {
-                let lo = world_from_local.inverse_transform_point(o).coords;
+            (
+                Shape::Ellipsoid {
+                    world_from_local,
+                    radii,
+                },
+                OriginTerms::Ellipsoid { so, c },
+            ) => {
                 let ld = world_from_local.inverse_transform_vector(d);
-                let so = lo.component_div(radii);
                 let sd = ld.component_div(radii);
-                let t = sphere_t(&so, &sd, 1.0)?;
+                let t = sphere_t_c(so, *c, &sd)?;
                 if t >= t_max {
                     return None;
                 }
@@ -367,11 +458,13 @@ impl Shape {
                     face: 0,
                 })
             }
-            Shape::Board {
-                world_from_board,
-                board,
-            } => {
-                let lo = world_from_board.inverse_transform_point(o);
+            (
+                Shape::Board {
+                    world_from_board,
+                    board,
+                },
+                OriginTerms::Local { lo },
+            ) => {
                 let ld = world_from_board.inverse_transform_vector(d);
                 if ld.z.abs() < 1e-15 {
                     return None;
@@ -399,14 +492,36 @@ impl Shape {
                     face: 0,
                 })
             }
+            _ => unreachable!("origin terms of another shape"),
         }
     }
 }
 
+/// What [`Shape::intersect`] computes from the ray origin alone; camera rays share their origin,
+/// so this is computed once per object and camera pose instead of once per ray.
+#[derive(Debug, Clone, Copy)]
+enum OriginTerms {
+    /// Room: the corners relative to the origin.
+    Room { to_min: [f64; 3], to_max: [f64; 3] },
+    /// Cuboid and board: the origin in the local frame.
+    Local { lo: Point3<f64> },
+    /// Sphere: origin minus centre and the constant term of the quadratic.
+    Sphere { oc: Vector3<f64>, c: f64 },
+    /// Capsule: the local origin, the cylinder's constant term, and per end cap the origin
+    /// relative to the cap's centre and the cap's constant term.
+    Capsule {
+        lo: Point3<f64>,
+        c: f64,
+        caps: [(Vector3<f64>, f64); 2],
+    },
+    /// Ellipsoid: the local origin scaled to the unit sphere and its constant term.
+    Ellipsoid { so: Vector3<f64>, c: f64 },
+}
+
 #[inline]
 fn room_hit(
-    min: &Point3<f64>,
-    max: &Point3<f64>,
+    to_min: &[f64; 3],
+    to_max: &[f64; 3],
     o: &Point3<f64>,
     d: &Vector3<f64>,
     t_max: f64,
@@ -415,9 +530,9 @@ fn room_hit(
     let mut axis = 0;
     for i in 0..3 {
         let t = if d[i] > 0.0 {
-            (max[i] - o[i]) / d[i]
+            to_max[i] / d[i]
         } else if d[i] < 0.0 {
-            (min[i] - o[i]) / d[i]
+            to_min[i] / d[i]
         } else {
             continue;
         };
@@ -489,15 +604,15 @@ fn slab(
     (t_near > T_MIN && t_near <= t_far).then_some((t_near, axis, sign))
 }
 
-/// Near root of |o + t d| = r (origin outside the sphere), if in front.
+/// Near root of |o + t d| = r (origin outside the sphere), if in front; `c` is the constant
+/// term `|o|² - r²`.
 #[inline]
-fn sphere_t(o: &Vector3<f64>, d: &Vector3<f64>, r: f64) -> Option<f64> {
-    let a = d.norm_squared();
-    let b = o.dot(d);
-    let c = o.norm_squared() - r * r;
+fn sphere_t_c(o: &Vector3<f64>, c: f64, d: &Vector3<f64>) -> Option<f64> {
     if c <= 0.0 {
         return None;
     }
+    let a = d.norm_squared();
+    let b = o.dot(d);
     let disc = b * b - a * c;
     if disc < 0.0 || b >= 0.0 {
         return None;
@@ -506,10 +621,14 @@ fn sphere_t(o: &Vector3<f64>, d: &Vector3<f64>, r: f64) -> Option<f64> {
     (t > T_MIN).then_some(t)
 }
 
-/// Capsule along local z from 0 to `len`: (t, local normal).
+/// Capsule along local z from 0 to `len`: (t, local normal). `c`: the cylinder's constant
+/// term `o.x² + o.y² - r²`; `caps`: per end (z = 0, z = len) the origin relative to the cap's
+/// centre and the cap sphere's constant term.
 #[inline]
 fn capsule_hit(
     o: &Vector3<f64>,
+    c: f64,
+    caps: &[(Vector3<f64>, f64); 2],
     d: &Vector3<f64>,
     len: f64,
     r: f64,
@@ -518,7 +637,6 @@ fn capsule_hit(
     let a = d.x * d.x + d.y * d.y;
     if a > 1e-300 {
         let b = o.x * d.x + o.y * d.y;
-        let c = o.x * o.x + o.y * o.y - r * r;
         let disc = b * b - a * c;
         if disc >= 0.0 && c > 0.0 {
             let t = (-b - disc.sqrt()) / a;
@@ -529,9 +647,8 @@ fn capsule_hit(
             }
         }
     }
-    for (cz, below) in [(0.0, true), (len, false)] {
-        let oc = Vector3::new(o.x, o.y, o.z - cz);
-        if let Some(t) = sphere_t(&oc, d, r) {
+    for (&(oc, c), below) in caps.iter().zip([true, false]) {
+        if let Some(t) = sphere_t_c(&oc, c, d) {
             let z = o.z + t * d.z;
             let cap_side = if below { z <= 0.0 } else { z >= len };
             if cap_side && best.is_none_or(|(bt, _)| t < bt) {
@@ -589,10 +706,46 @@ impl Scene {
         t_max: f64,
         hint: Option<u32>,
     ) -> Option<(u32, Hit)> {
+        self.trace_from(&self.ray_origin(o), d, candidates, t_max, hint)
+    }
+
+    /// The origin-dependent terms of every object's tests, for many rays from `o`.
+    pub fn ray_origin(&self, o: &Point3<f64>) -> RayOrigin {
+        let objects = self
+            .objects
+            .iter()
+            .zip(&self.bounds)
+            .map(|(object, bound)| OriginObject {
+                terms: object.shape.origin_terms(o),
+                bound: bound.map(|(c, r2)| {
+                    let oc = c - o;
+                    (oc, oc.norm_squared(), r2)
+                }),
+            })
+            .collect();
+        RayOrigin { o: *o, objects }
+    }
+
+    /// [`Scene::trace_hinted`] for a ray from the origin of `origin` (made by
+    /// [`Scene::ray_origin`] of this scene).
+    #[inline]
+    pub fn trace_from(
+        &self,
+        origin: &RayOrigin,
+        d: &Vector3<f64>,
+        candidates: &[u32],
+        t_max: f64,
+        hint: Option<u32>,
+    ) -> Option<(u32, Hit)> {
+        let o = &origin.o;
         let mut best: Option<(u32, Hit)> = None;
         let mut limit = t_max;
         if let Some(i) = hint.filter(|i| (*i as usize) < self.objects.len()) {
-            if let Some(h) = self.objects[i as usize].shape.intersect(o, d, limit) {
+            let terms = &origin.objects[i as usize].terms;
+            if let Some(h) = self.objects[i as usize]
+                .shape
+                .intersect_from(terms, o, d, limit)
+            {
                 limit = h.t;
                 best = Some((i, h));
             }
@@ -602,28 +755,35 @@ impl Scene {
             if Some(i) == hint {
                 continue;
             }
+            let prepared = &origin.objects[i as usize];
             // Cheap rejection by the bounding sphere: the ray misses it, or it lies entirely
             // beyond the best hit so far.
-            if let Some(Some((c, r2))) = self.bounds.get(i as usize) {
-                let oc = c - o;
+            if let Some((oc, oc2, r2)) = &prepared.bound {
                 let along = oc.dot(d);
-                let oc2 = oc.norm_squared();
                 let miss2 = oc2 - along * along * inv_dd;
                 if miss2 > *r2 {
                     continue;
                 }
                 // Entry parameter of the sphere, lower bound of any hit inside it.
-                if oc2 > *r2 && along > 0.0 {
-                    let t_enter = (along - ((r2 - miss2) / inv_dd).sqrt()) * inv_dd;
-                    if t_enter >= limit {
-                        continue;
+                if oc2 > r2 && along > 0.0 {
+                    // The entry parameter is at most along / |d|² (also after rounding), so
+                    // when that is below the limit the square root cannot reject the object.
+                    if along * inv_dd >= limit {
+                        let t_enter = (along - ((r2 - miss2) / inv_dd).sqrt()) * inv_dd;
+                        if t_enter >= limit {
+                            continue;
+                        }
                     }
-                } else if oc2 > *r2 {
+                } else if oc2 > r2 {
                     // Sphere behind the origin.
                     continue;
                 }
             }
-            if let Some(h) = self.objects[i as usize].shape.intersect(o, d, limit) {
+            if let Some(h) =
+                self.objects[i as usize]
+                    .shape
+                    .intersect_from(&prepared.terms, o, d, limit)
+            {
                 limit = h.t;
                 best = Some((i, h));
             }

@@ -870,6 +870,7 @@ pub fn visibility(
     let world_from_target = world_from_depth * target_from_depth.inverse();
     let candidates = target_rays.candidates(scene, &world_from_target);
     let origin = Point3::from(world_from_target.translation.vector);
+    let from_origin = scene.ray_origin(&origin);
     let cam = &target_rays.camera;
     let w = depth.width;
     (0..depth.pixels.len())
@@ -897,7 +898,7 @@ pub fn visibility(
             let dir = p_world - origin;
             let eps = 0.003 / dir.norm();
             scene
-                .trace(&origin, &dir, candidates.at(x, y), 1.0 - eps)
+                .trace_from(&from_origin, &dir, candidates.at(x, y), 1.0 - eps, None)
                 .is_none()
         })
         .collect()
