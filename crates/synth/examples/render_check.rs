@@ -6,6 +6,9 @@
 //! whose name contains FILTER is written to `OUT_DIR/<name>/` with `write_sequence` (a short
 //! sequence), and a few frames spread over a longer sequence of the same configuration are
 //! rendered and their image buffers hashed into `OUT_DIR/<name>.samples.txt`.
+//!
+//! `render_check --bench [FILTER [REPEATS]]` only times the sample frames (run it with
+//! `RAYON_NUM_THREADS=1` for CPU time without parallel overhead).
 
 use rdh_synth::world::ThermalOutput;
 use rdh_synth::{write_sequence, Preset, RigChoice, SequenceConfig, World};
@@ -144,8 +147,57 @@ fn samples(name: &str, config: &SequenceConfig, out: &Path) -> (f64, f64) {
     (render_cpu / n, image_cpu / n)
 }
 
+/// Per configuration, the least CPU time of `render_frame` and of `images_with_agc` over
+/// `repeats` renders of the sample frames (the least is the one least disturbed by other load).
+fn bench(filter: &str, repeats: usize) {
+    println!("config  render_frame CPU-s/frame  images CPU-s/frame  (least of {repeats})");
+    let (mut total_render, mut total_images, mut count) = (0.0, 0.0, 0.0);
+    for (name, config) in configs() {
+        if !name.contains(filter) {
+            continue;
+        }
+        let world = World::new(&SequenceConfig {
+            frames: LONG_FRAMES,
+            ..config
+        })
+        .expect("world");
+        let (mut render, mut images) = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..repeats {
+            let (mut r, mut m) = (0.0, 0.0);
+            for i in SAMPLES {
+                let c0 = cpu_seconds();
+                let frame = world.render_frame(i);
+                let c1 = cpu_seconds();
+                let _ = world.images_with_agc(&frame, Some([21.0, 35.0]));
+                r += c1 - c0;
+                m += cpu_seconds() - c1;
+            }
+            render = f64::min(render, r / SAMPLES.len() as f64);
+            images = f64::min(images, m / SAMPLES.len() as f64);
+        }
+        println!("{name:45} {render:7.3} {images:7.3}");
+        total_render += render;
+        total_images += images;
+        count += 1.0;
+    }
+    if count > 0.0 {
+        println!(
+            "{:45} {:7.3} {:7.3}",
+            "mean",
+            total_render / count,
+            total_images / count
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if args.get(1).is_some_and(|a| a == "--bench") {
+        let filter = args.get(2).cloned().unwrap_or_default();
+        let repeats = args.get(3).and_then(|r| r.parse().ok()).unwrap_or(3);
+        bench(&filter, repeats);
+        return;
+    }
     let out = Path::new(args.get(1).map_or("/tmp/render-check", |s| s.as_str()));
     let filter = args.get(2).cloned().unwrap_or_default();
     std::fs::create_dir_all(out).expect("output folder");

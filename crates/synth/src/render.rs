@@ -7,7 +7,7 @@
 //! only the objects whose bounding spheres meet the cone are tested for the tile's pixels.
 //! Rendering is parallel over rows (rayon) and deterministic.
 
-use crate::scene::{ObjectClass, RayOrigin, Scene};
+use crate::scene::{ObjectClass, RayOrigin, Scene, SurfaceCache};
 use nalgebra::{Point2, Point3, Vector3};
 use rayon::prelude::*;
 use rdh_core::{PinholeCamera, Pose};
@@ -165,12 +165,14 @@ impl RayTable {
         let mut pixels = vec![PixelSample::EMPTY; w * h];
         pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
             let mut hint = None;
+            let mut cache = SurfaceCache::default();
             for (x, out) in row.iter_mut().enumerate() {
                 let Some([a, b]) = self.rays[y * w + x] else {
                     continue;
                 };
                 let d = rot * Vector3::new(a, b, 1.0);
-                *out = shade(scene, &origin, &d, candidates.at(x, y), &mut hint, what);
+                let list = candidates.at(x, y);
+                *out = shade(scene, &origin, &d, list, &mut hint, &mut cache, what);
             }
         });
         CameraRender {
@@ -218,6 +220,7 @@ impl RayTable {
             .enumerate()
             .for_each(|(y, row)| {
                 let mut hint = None;
+                let mut cache = SurfaceCache::default();
                 for (x, out) in row.iter_mut().enumerate() {
                     if !flags[y * w + x] {
                         continue;
@@ -237,7 +240,8 @@ impl RayTable {
                                 continue;
                             };
                             let d = rot * Vector3::new(r.x, r.y, 1.0);
-                            let s = shade(scene, &origin, &d, candidates.at(x, y), &mut hint, what);
+                            let list = candidates.at(x, y);
+                            let s = shade(scene, &origin, &d, list, &mut hint, &mut cache, what);
                             for (c, v) in colour.iter_mut().zip(s.colour) {
                                 *c += v as f64;
                             }
@@ -266,6 +270,7 @@ fn shade(
     d: &Vector3<f64>,
     list: &[u32],
     hint: &mut Option<u32>,
+    cache: &mut SurfaceCache,
     what: Channels,
 ) -> PixelSample {
     let Some((id, hit)) = scene.trace_from(origin, d, list, f64::INFINITY, *hint) else {
@@ -276,7 +281,7 @@ fn shade(
     };
     *hint = Some(id);
     let object = &scene.objects[id as usize];
-    let s = scene.surface(id, &hit, d, what);
+    let s = scene.surface_cached(id, &hit, d, what, cache);
     let dn = d.norm();
     let cos = (-hit.normal.dot(d) / dn).clamp(0.0, 1.0) as f32;
     PixelSample {

@@ -7,7 +7,7 @@
 //! closed shape except the room, which is hit from the inside.
 
 use crate::render::Channels;
-use crate::texture::{value_noise, Texture};
+use crate::texture::{value_noise_cached, NoiseCache, TexCache, Texture};
 use nalgebra::{Isometry3, Point3, Vector3};
 
 /// Smallest accepted ray parameter (metres along the optical axis for camera rays).
@@ -248,6 +248,15 @@ struct OriginObject {
     bound: Option<(Vector3<f64>, f64, f64)>,
 }
 
+/// What [`Scene::surface_cached`] remembers between calls: the texture cells and noise
+/// lattice square last used, and the last face's reseeded texture seed.
+#[derive(Debug, Clone, Default)]
+pub struct SurfaceCache {
+    texture: TexCache,
+    noise: NoiseCache,
+    reseeded: Option<((u64, u8), u64)>,
+}
+
 /// The appearance of a surface point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceSample {
@@ -315,10 +324,15 @@ impl Shape {
                 to_max: [max[0] - o[0], max[1] - o[1], max[2] - o[2]],
             },
             Shape::Cuboid {
-                world_from_local, ..
-            } => OriginTerms::Local {
-                lo: world_from_local.inverse_transform_point(o),
-            },
+                world_from_local,
+                half,
+            } => {
+                let lo = world_from_local.inverse_transform_point(o);
+                OriginTerms::Cuboid {
+                    lo,
+                    to_faces: [0, 1, 2].map(|i| (-half[i] - lo[i], half[i] - lo[i])),
+                }
+            }
             Shape::Board {
                 world_from_board, ..
             } => OriginTerms::Local {
@@ -382,10 +396,10 @@ impl Shape {
                     world_from_local,
                     half,
                 },
-                OriginTerms::Local { lo },
+                OriginTerms::Cuboid { lo, to_faces },
             ) => {
                 let ld = world_from_local.inverse_transform_vector(d);
-                let (t, axis, sign) = slab(lo, &ld, half, t_max)?;
+                let (t, axis, sign) = slab(lo, to_faces, &ld, half, t_max)?;
                 let p = lo + ld * t;
                 let mut n = Vector3::zeros();
                 n[axis] = sign;
@@ -503,7 +517,13 @@ impl Shape {
 enum OriginTerms {
     /// Room: the corners relative to the origin.
     Room { to_min: [f64; 3], to_max: [f64; 3] },
-    /// Cuboid and board: the origin in the local frame.
+    /// Cuboid: the origin in the local frame, and per axis the lower and upper faces'
+    /// coordinates relative to it.
+    Cuboid {
+        lo: Point3<f64>,
+        to_faces: [(f64, f64); 3],
+    },
+    /// Board: the origin in the board frame.
     Local { lo: Point3<f64> },
     /// Sphere: origin minus centre and the constant term of the quadratic.
     Sphere { oc: Vector3<f64>, c: f64 },
@@ -564,10 +584,12 @@ fn room_hit(
 }
 
 /// Entering hit of a ray with an axis-aligned box centred at the origin: (t, axis, sign of the
-/// outward normal). `None` when missed or when the origin is inside.
+/// outward normal). `None` when missed or when the origin is inside. `to_faces`: per axis
+/// `(-half - o, half - o)`.
 #[inline]
 fn slab(
     o: &Point3<f64>,
+    to_faces: &[(f64, f64); 3],
     d: &Vector3<f64>,
     half: &Vector3<f64>,
     t_max: f64,
@@ -584,8 +606,8 @@ fn slab(
             continue;
         }
         let inv = 1.0 / d[i];
-        let t1 = (-half[i] - o[i]) * inv;
-        let t2 = (half[i] - o[i]) * inv;
+        let t1 = to_faces[i].0 * inv;
+        let t2 = to_faces[i].1 * inv;
         let (ta, tb, s) = if t1 < t2 {
             (t1, t2, -1.0)
         } else {
@@ -800,6 +822,20 @@ impl Scene {
     /// Appearance of object `id` at `hit` of a ray along `d`.
     #[inline]
     pub fn surface(&self, id: u32, hit: &Hit, d: &Vector3<f64>, what: Channels) -> SurfaceSample {
+        self.surface_cached(id, hit, d, what, &mut SurfaceCache::default())
+    }
+
+    /// [`Scene::surface`] through `cache` (for neighbouring pixels, which mostly see the same
+    /// texture cells).
+    #[inline]
+    pub fn surface_cached(
+        &self,
+        id: u32,
+        hit: &Hit,
+        d: &Vector3<f64>,
+        what: Channels,
+        cache: &mut SurfaceCache,
+    ) -> SurfaceSample {
         let object = &self.objects[id as usize];
         let m = match (&object.shape, &self.room_faces, hit.face) {
             (Shape::Room { .. }, Some(faces), 4) => &faces[0],
@@ -813,9 +849,18 @@ impl Scene {
                 patch: 0,
             }
         } else if hit.face == 0 {
-            m.texture.eval(hit.u, hit.v)
+            m.texture.eval_cached(hit.u, hit.v, &mut cache.texture)
         } else {
-            m.texture.reseeded(hit.face as u64).eval(hit.u, hit.v)
+            let key = (m.texture.seed, hit.face);
+            let seed = match cache.reseeded {
+                Some((k, seed)) if k == key => seed,
+                _ => {
+                    let seed = m.texture.reseeded(hit.face as u64).seed;
+                    cache.reseeded = Some((key, seed));
+                    seed
+                }
+            };
+            Texture { seed, ..m.texture }.eval_cached(hit.u, hit.v, &mut cache.texture)
         };
         let mut n = hit.normal;
         if n.dot(d) > 0.0 {
@@ -839,7 +884,8 @@ impl Scene {
             0.0
         } else if m.temp_variation > 0.0 {
             let seed = m.texture.seed ^ 0x7E4D ^ hit.face as u64;
-            m.temperature + m.temp_variation * value_noise(seed, hit.u, hit.v, 0.35)
+            m.temperature
+                + m.temp_variation * value_noise_cached(seed, hit.u, hit.v, 0.35, &mut cache.noise)
         } else {
             m.temperature
         };

@@ -82,31 +82,39 @@ impl Texture {
     /// Evaluate at surface coordinates (u, v) in metres.
     #[inline]
     pub fn eval(&self, u: f64, v: f64) -> TexSample {
+        self.eval_cached(u, v, &mut TexCache::default())
+    }
+
+    /// [`Texture::eval`] through `cache`, which remembers the cells last evaluated.
+    #[inline]
+    pub fn eval_cached(&self, u: f64, v: f64, cache: &mut TexCache) -> TexSample {
         let mut rgb = self.base;
         let mut patch = 0u32;
         if self.density <= 0.0 || self.contrast <= 0.0 {
             return TexSample { rgb, patch };
         }
-        for (k, &s) in self.scales.iter().enumerate() {
+        for (k, (&s, slot)) in self.scales.iter().zip(&mut cache.cells).enumerate() {
             let offset = (k as f64) * 0.37;
             let fu = u / s + offset;
             let fv = v / s + offset * 1.618;
             let (iu, iv) = (ifloor(fu), ifloor(fv));
-            let h = cell_hash(self.seed, k as u64, iu, iv);
-            if unit(h) >= self.density {
+            let cell = match slot {
+                Some(c) if c.seed == self.seed && c.iu == iu && c.iv == iv => *c,
+                _ => {
+                    let c = Cell::new(self.seed, k as u64, iu, iv);
+                    *slot = Some(c);
+                    c
+                }
+            };
+            if unit(cell.h) >= self.density {
                 continue;
             }
             let (x, y) = (fu - iu as f64, fv - iv as f64);
-            let g = mix(h);
-            let q = |shift: u32| ((g >> shift) & 0xFFFF) as f64 / 65535.0;
-            let x0 = 0.03 + 0.42 * q(0);
-            let x1 = x0 + 0.22 + (0.95 - x0 - 0.22) * q(16);
-            let y0 = 0.03 + 0.42 * q(32);
-            let y1 = y0 + 0.22 + (0.95 - y0 - 0.22) * q(48);
+            let [x0, x1, y0, y1] = cell.rect;
             if x < x0 || x >= x1 || y < y0 || y >= y1 {
                 continue;
             }
-            let c = mix(g);
+            let c = cell.c;
             let colour = self.palette[(c & 3) as usize];
             let brightness = 0.3 + 1.0 * unit(c) as f32;
             for (out, col) in rgb.iter_mut().zip(colour) {
@@ -119,20 +127,82 @@ impl Texture {
     }
 }
 
+/// The cells a texture evaluation last visited, one per octave. Neighbouring pixels mostly
+/// fall into the same cells, and a cell's rectangle is a pure function of (seed, octave,
+/// cell), so remembering it skips the hashing without changing any result.
+#[derive(Debug, Clone, Default)]
+pub struct TexCache {
+    cells: [Option<Cell>; 3],
+}
+
+/// One texture cell: its hash, rectangle (x0, x1, y0, y1 in cell units) and colour hash.
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    seed: u64,
+    iu: i64,
+    iv: i64,
+    h: u64,
+    rect: [f64; 4],
+    c: u64,
+}
+
+impl Cell {
+    #[inline]
+    fn new(seed: u64, k: u64, iu: i64, iv: i64) -> Cell {
+        let h = cell_hash(seed, k, iu, iv);
+        let g = mix(h);
+        let q = |shift: u32| ((g >> shift) & 0xFFFF) as f64 / 65535.0;
+        let x0 = 0.03 + 0.42 * q(0);
+        let x1 = x0 + 0.22 + (0.95 - x0 - 0.22) * q(16);
+        let y0 = 0.03 + 0.42 * q(32);
+        let y1 = y0 + 0.22 + (0.95 - y0 - 0.22) * q(48);
+        Cell {
+            seed,
+            iu,
+            iv,
+            h,
+            rect: [x0, x1, y0, y1],
+            c: mix(g),
+        }
+    }
+}
+
 /// Smooth value noise in [-1, 1] at scale `scale` metres (bilinear interpolation of hashed
 /// lattice values with a smoothstep); used for gentle temperature and shading variation.
 #[inline]
 pub fn value_noise(seed: u64, u: f64, v: f64, scale: f64) -> f64 {
+    value_noise_cached(seed, u, v, scale, &mut NoiseCache::default())
+}
+
+/// The lattice square [`value_noise_cached`] last used: (seed, corner cell, corner values).
+#[derive(Debug, Clone, Default)]
+pub struct NoiseCache {
+    square: Option<(u64, i64, i64, [f64; 4])>,
+}
+
+/// [`value_noise`] through `cache` (the lattice values are a pure function of seed and
+/// lattice point, so neighbouring pixels share them).
+#[inline]
+pub fn value_noise_cached(seed: u64, u: f64, v: f64, scale: f64, cache: &mut NoiseCache) -> f64 {
     let (fu, fv) = (u / scale, v / scale);
     let (iu, iv) = (ifloor(fu), ifloor(fv));
     let (x, y) = (fu - iu as f64, fv - iv as f64);
     let sx = x * x * (3.0 - 2.0 * x);
     let sy = y * y * (3.0 - 2.0 * y);
-    let at = |a: i64, b: i64| unit(cell_hash(seed, 7, a, b)) * 2.0 - 1.0;
-    let v00 = at(iu, iv);
-    let v10 = at(iu + 1, iv);
-    let v01 = at(iu, iv + 1);
-    let v11 = at(iu + 1, iv + 1);
+    let [v00, v10, v01, v11] = match cache.square {
+        Some((s, a, b, values)) if s == seed && a == iu && b == iv => values,
+        _ => {
+            let at = |a: i64, b: i64| unit(cell_hash(seed, 7, a, b)) * 2.0 - 1.0;
+            let values = [
+                at(iu, iv),
+                at(iu + 1, iv),
+                at(iu, iv + 1),
+                at(iu + 1, iv + 1),
+            ];
+            cache.square = Some((seed, iu, iv, values));
+            values
+        }
+    };
     let a = v00 + (v10 - v00) * sx;
     let b = v01 + (v11 - v01) * sx;
     a + (b - a) * sy
