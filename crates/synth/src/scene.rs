@@ -244,8 +244,9 @@ pub struct RayOrigin {
 #[derive(Debug, Clone, Copy)]
 struct OriginObject {
     terms: OriginTerms,
-    /// Bounding sphere: centre minus origin, its squared norm, radius².
-    bound: Option<(Vector3<f64>, f64, f64)>,
+    /// Bounding sphere: centre minus origin, its squared norm, radius², and a radius a little
+    /// above the true one.
+    bound: Option<(Vector3<f64>, f64, f64, f64)>,
 }
 
 /// What [`Scene::surface_cached`] remembers between calls: the texture cells and noise
@@ -741,7 +742,7 @@ impl Scene {
                 terms: object.shape.origin_terms(o),
                 bound: bound.map(|(c, r2)| {
                     let oc = c - o;
-                    (oc, oc.norm_squared(), r2)
+                    (oc, oc.norm_squared(), r2, r2.sqrt() * (1.0 + 1e-9))
                 }),
             })
             .collect();
@@ -773,6 +774,7 @@ impl Scene {
             }
         }
         let inv_dd = 1.0 / d.norm_squared();
+        let inv_len = inv_dd.sqrt();
         for &i in candidates {
             if Some(i) == hint {
                 continue;
@@ -780,7 +782,7 @@ impl Scene {
             let prepared = &origin.objects[i as usize];
             // Cheap rejection by the bounding sphere: the ray misses it, or it lies entirely
             // beyond the best hit so far.
-            if let Some((oc, oc2, r2)) = &prepared.bound {
+            if let Some((oc, oc2, r2, r_hi)) = &prepared.bound {
                 let along = oc.dot(d);
                 let miss2 = oc2 - along * along * inv_dd;
                 if miss2 > *r2 {
@@ -790,7 +792,15 @@ impl Scene {
                 if oc2 > r2 && along > 0.0 {
                     // The entry parameter is at most along / |d|² (also after rounding), so
                     // when that is below the limit the square root cannot reject the object.
-                    if along * inv_dd >= limit {
+                    let t_centre = along * inv_dd;
+                    if t_centre >= limit {
+                        // A lower bound of the entry parameter: the centre's parameter less
+                        // radius / |d|. With a margin far above the rounding of either
+                        // computation, clearing the limit means the exact value clears it too.
+                        let r_step = r_hi * inv_len;
+                        if miss2 >= 0.0 && t_centre - r_step - 1e-9 * (t_centre + r_step) >= limit {
+                            continue;
+                        }
                         let t_enter = (along - ((r2 - miss2) / inv_dd).sqrt()) * inv_dd;
                         if t_enter >= limit {
                             continue;
