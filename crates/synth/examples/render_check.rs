@@ -7,11 +7,16 @@
 //! sequence), and a few frames spread over a longer sequence of the same configuration are
 //! rendered and their image buffers hashed into `OUT_DIR/<name>.samples.txt`.
 //!
+//! Two small calibration sets (both rigs) go to `OUT_DIR/calibration-<rig>/`.
+//!
 //! `render_check --bench [FILTER [REPEATS]]` only times the sample frames (run it with
 //! `RAYON_NUM_THREADS=1` for CPU time without parallel overhead).
 
 use rdh_synth::world::ThermalOutput;
-use rdh_synth::{write_sequence, Preset, RigChoice, SequenceConfig, World};
+use rdh_synth::{
+    write_calibration_set, write_sequence, CalibrationConfig, Preset, RigChoice, SequenceConfig,
+    World,
+};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -222,6 +227,21 @@ fn main() {
         total_render += render;
         total_images += images;
         count += 1.0;
+    }
+    for rig in [RigChoice::Paper, RigChoice::WideThermal] {
+        let name = format!("calibration-{}", rig.name());
+        if !name.contains(&filter) {
+            continue;
+        }
+        let config = CalibrationConfig {
+            views: 4,
+            solo_views: [1, 1, 1],
+            rig,
+            ..CalibrationConfig::default()
+        };
+        let c0 = cpu_seconds();
+        write_calibration_set(&config, &out.join(&name), true, &|_| {}).expect("calibration");
+        println!("{name:45} {:7.3} CPU-s", cpu_seconds() - c0);
     }
     if count > 0.0 {
         println!(

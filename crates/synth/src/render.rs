@@ -23,6 +23,9 @@ struct TileCone {
     axis: Vector3<f64>,
     cos_half: f64,
     sin_half: f64,
+    /// Bounds (x_min, x_max, y_min, y_max) of the tile's normalised rays, widened by about
+    /// two pixels like the cone.
+    rect: [f64; 4],
 }
 
 /// Per-pixel rays of one camera and the cones of its tiles.
@@ -59,12 +62,34 @@ impl RayTable {
                 let (tx, ty) = (t % tiles_x, t / tiles_x);
                 let mut sum = Vector3::zeros();
                 let mut dirs = Vec::with_capacity(TILE * TILE);
+                let mut rect = [
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                ];
+                // Largest change of the normalised ray between neighbouring pixels: the lens
+                // can stretch a pixel's footprint well beyond 1 / f.
+                let mut step = 1.0 / camera.fx.min(camera.fy);
                 for y in ty * TILE..((ty + 1) * TILE).min(h) {
                     for x in tx * TILE..((tx + 1) * TILE).min(w) {
                         if let Some([a, b]) = rays[y * w + x] {
                             let d = Vector3::new(a, b, 1.0).normalize();
                             sum += d;
                             dirs.push(d);
+                            rect = [
+                                rect[0].min(a),
+                                rect[1].max(a),
+                                rect[2].min(b),
+                                rect[3].max(b),
+                            ];
+                            for (nx, ny) in [(x + 1, y), (x, y + 1)] {
+                                if let Some(Some([c, e])) =
+                                    (nx < w && ny < h).then(|| rays[ny * w + nx])
+                                {
+                                    step = step.max((c - a).abs()).max((e - b).abs());
+                                }
+                            }
                         }
                     }
                 }
@@ -73,8 +98,11 @@ impl RayTable {
                         axis: Vector3::z(),
                         cos_half: 2.0,
                         sin_half: 0.0,
+                        rect,
                     };
                 }
+                let pad = 2.0 * step;
+                let rect = [rect[0] - pad, rect[1] + pad, rect[2] - pad, rect[3] + pad];
                 let axis = sum.normalize();
                 let max_angle = dirs
                     .iter()
@@ -85,6 +113,7 @@ impl RayTable {
                     axis,
                     cos_half: max_angle.cos(),
                     sin_half: max_angle.sin(),
+                    rect,
                 }
             })
             .collect();
@@ -117,7 +146,11 @@ impl RayTable {
                 Some((c, r)) => {
                     let c = cam_from_world * c;
                     let dist = c.coords.norm();
-                    bounded.push((i as u32, c.coords, dist, r));
+                    let hull = o
+                        .shape
+                        .hull_corners()
+                        .and_then(|corners| projected_rect(&corners.map(|p| cam_from_world * p)));
+                    bounded.push((i as u32, c.coords, dist, r, hull));
                 }
             }
         }
@@ -126,9 +159,16 @@ impl RayTable {
             .iter()
             .map(|tile| {
                 let mut list = always.clone();
-                for &(i, c, dist, r) in &bounded {
+                for &(i, c, dist, r, hull) in &bounded {
                     if tile.cos_half > 1.0 {
                         break;
+                    }
+                    // Every ray into the shape passes through its hull's projection.
+                    if let Some([x0, x1, y0, y1]) = hull {
+                        let t = &tile.rect;
+                        if t[1] < x0 || t[0] > x1 || t[3] < y0 || t[2] > y1 {
+                            continue;
+                        }
                     }
                     if dist <= r {
                         list.push(i);
@@ -260,6 +300,35 @@ impl RayTable {
             });
         render
     }
+}
+
+/// Bounds (x_min, x_max, y_min, y_max) in normalised image coordinates of the projection of
+/// a convex hull given by its corners in the camera frame, widened far beyond the rounding of
+/// the ray tests; `None` unless every corner lies in front of the camera (a hull reaching
+/// behind the camera has no bounded projection).
+fn projected_rect(corners: &[Point3<f64>; 8]) -> Option<[f64; 4]> {
+    let mut rect = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for p in corners {
+        if !(p.z > 1e-3) {
+            return None;
+        }
+        let (a, b) = (p.x / p.z, p.y / p.z);
+        rect = [
+            rect[0].min(a),
+            rect[1].max(a),
+            rect[2].min(b),
+            rect[3].max(b),
+        ];
+    }
+    let pad = 1e-6 * (1.0 + rect.iter().fold(0.0f64, |m, v| m.max(v.abs())));
+    rect.iter()
+        .all(|v| v.is_finite())
+        .then(|| [rect[0] - pad, rect[1] + pad, rect[2] - pad, rect[3] + pad])
 }
 
 /// The sample of one ray (`valid_ray` set; [`PixelSample::EMPTY`] appearance when it hits

@@ -311,6 +311,49 @@ impl Shape {
         }
     }
 
+    /// The corners of a box holding the shape, world frame; `None` for the room.
+    pub fn hull_corners(&self) -> Option<[Point3<f64>; 8]> {
+        let (pose, lo, hi) = match *self {
+            Shape::Room { .. } => return None,
+            Shape::Cuboid {
+                world_from_local,
+                half,
+            } => (world_from_local, -half, half),
+            Shape::Sphere { center, radius } => {
+                let r = Vector3::repeat(radius);
+                (Isometry3::translation(center.x, center.y, center.z), -r, r)
+            }
+            Shape::Capsule {
+                world_from_local,
+                length,
+                radius,
+            } => (
+                world_from_local,
+                Vector3::repeat(-radius),
+                Vector3::new(radius, radius, length + radius),
+            ),
+            Shape::Ellipsoid {
+                world_from_local,
+                radii,
+            } => (world_from_local, -radii, radii),
+            Shape::Board {
+                world_from_board,
+                board,
+            } => {
+                let (a, b, c, d) = board.plate_rect();
+                (
+                    world_from_board,
+                    Vector3::new(a, b, -board.paper_gap),
+                    Vector3::new(c, d, board.paper_gap),
+                )
+            }
+        };
+        Some(std::array::from_fn(|k| {
+            let pick = |bit: usize, axis: usize| if k & bit == 0 { lo[axis] } else { hi[axis] };
+            pose * Point3::new(pick(1, 0), pick(2, 1), pick(4, 2))
+        }))
+    }
+
     /// Nearest intersection with `t` in (T_MIN, t_max).
     #[inline]
     pub fn intersect(&self, o: &Point3<f64>, d: &Vector3<f64>, t_max: f64) -> Option<Hit> {
