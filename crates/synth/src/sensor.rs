@@ -26,6 +26,20 @@ use crate::rng::{gauss, hash3, mix, unit};
 use rdh_core::image::{DepthMmImage, GrayImage, Image, RgbImage};
 use rdh_core::ThermalPolarity;
 
+/// `x.round().clamp(0.0, max)` as an integer, without the library call the per-pixel
+/// conversions otherwise spend much of their time in. For `x >= 0`,
+/// `trunc(x + (0.5 - 2⁻⁵⁴))` is `x` rounded half away from zero for every double (the sum
+/// rounds up to the next integer exactly when the fraction is at least one half); negative
+/// values and NaN clamp to 0 either way.
+#[inline]
+fn round_clamp(x: f64, max: u16) -> u16 {
+    if x >= 0.0 {
+        ((x + 0.499_999_999_999_999_94) as u64).min(u64::from(max)) as u16
+    } else {
+        0
+    }
+}
+
 /// Stream tags for noise keys.
 pub mod stream {
     /// Depth noise.
@@ -132,7 +146,7 @@ impl DepthModel {
                 let noisy = measured
                     + self.sigma(measured, p.cos_incidence as f64)
                         * gauss(hash3(key, stream::DEPTH, i as i64, 2));
-                out.data[i] = (noisy * 1000.0).round().clamp(0.0, 65534.0) as u16;
+                out.data[i] = round_clamp(noisy * 1000.0, 65534);
             }
         }
         out
@@ -148,7 +162,7 @@ pub fn true_depth_mm(render: &CameraRender) -> DepthMmImage {
         data: render
             .pixels
             .iter()
-            .map(|p| (p.z as f64 * 1000.0).round().clamp(0.0, 65534.0) as u16)
+            .map(|p| round_clamp(p.z as f64 * 1000.0, 65534))
             .collect(),
     }
 }
@@ -215,9 +229,7 @@ pub fn gaussian_kernel(sigma: f64) -> Vec<f32> {
 /// Convert 0..1 to an 8-bit value with Gaussian noise of `sigma` grey levels.
 #[inline]
 fn quantise(v: f32, sigma: f64, h: u64) -> u8 {
-    (v as f64 * 255.0 + sigma * gauss(h))
-        .round()
-        .clamp(0.0, 255.0) as u8
+    round_clamp(v as f64 * 255.0 + sigma * gauss(h), 255) as u8
 }
 
 /// The colour image of a render: blur, noise, 8 bit.
@@ -272,7 +284,7 @@ impl ThermalMapping {
             ThermalPolarity::BlackHot => 1.0 - s,
             ThermalPolarity::WhiteHot => s,
         };
-        (255.0 * s).round().clamp(0.0, 255.0) as u8
+        round_clamp(255.0 * s, 255) as u8
     }
 }
 
@@ -350,9 +362,10 @@ pub fn radiometric_image(
     kelvin_offset: f64,
 ) -> Image<u16> {
     let count = |t: f64| {
-        ((t + rdh_core::calibration::ZERO_CELSIUS_IN_KELVIN - kelvin_offset) / kelvin_per_count)
-            .round()
-            .clamp(0.0, 65535.0) as u16
+        round_clamp(
+            (t + rdh_core::calibration::ZERO_CELSIUS_IN_KELVIN - kelvin_offset) / kelvin_per_count,
+            65535,
+        )
     };
     Image {
         width,
