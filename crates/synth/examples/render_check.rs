@@ -161,11 +161,13 @@ fn bench(filter: &str, repeats: usize) {
         if !name.contains(filter) {
             continue;
         }
+        let c0 = cpu_seconds();
         let world = World::new(&SequenceConfig {
             frames: LONG_FRAMES,
             ..config
         })
         .expect("world");
+        let setup = cpu_seconds() - c0;
         let (mut render, mut images) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..repeats {
             let (mut r, mut m) = (0.0, 0.0);
@@ -180,7 +182,7 @@ fn bench(filter: &str, repeats: usize) {
             render = f64::min(render, r / SAMPLES.len() as f64);
             images = f64::min(images, m / SAMPLES.len() as f64);
         }
-        println!("{name:45} {render:7.3} {images:7.3}");
+        println!("{name:45} {render:7.3} {images:7.3}   (World::new {setup:.3} CPU-s)");
         total_render += render;
         total_images += images;
         count += 1.0;

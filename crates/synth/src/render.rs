@@ -104,11 +104,12 @@ impl RayTable {
                 let pad = 2.0 * step;
                 let rect = [rect[0] - pad, rect[1] + pad, rect[2] - pad, rect[3] + pad];
                 let axis = sum.normalize();
-                let max_angle = dirs
+                // acos is decreasing: the widest ray is the one of least cosine, one acos.
+                let min_cos = dirs
                     .iter()
-                    .map(|d| d.dot(&axis).clamp(-1.0, 1.0).acos())
-                    .fold(0.0, f64::max)
-                    + margin;
+                    .map(|d| d.dot(&axis).clamp(-1.0, 1.0))
+                    .fold(f64::INFINITY, f64::min);
+                let max_angle = min_cos.acos().max(0.0) + margin;
                 TileCone {
                     axis,
                     cos_half: max_angle.cos(),

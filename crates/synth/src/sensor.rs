@@ -184,9 +184,9 @@ pub fn blur(data: &mut [f32], w: usize, h: usize, channels: usize, kernel: &[f32
             for ch in 0..c {
                 let mut acc = 0.0;
                 if interior {
-                    let base = (x - r) * c + ch;
-                    for (k, kv) in kernel.iter().enumerate() {
-                        acc += kv * row[base + k * c];
+                    let window = row[(x - r) * c + ch..].iter().step_by(c);
+                    for (kv, v) in kernel.iter().zip(window) {
+                        acc += kv * v;
                     }
                 } else {
                     for (k, kv) in kernel.iter().enumerate() {
