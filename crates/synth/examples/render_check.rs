@@ -12,6 +12,9 @@
 //! `render_check --bench [FILTER [REPEATS]]` only times the sample frames (run it with
 //! `RAYON_NUM_THREADS=1` for CPU time without parallel overhead).
 
+// A check tool: any failure should stop it loudly.
+#![allow(clippy::expect_used)]
+
 use rdh_synth::world::ThermalOutput;
 use rdh_synth::{
     write_calibration_set, write_sequence, CalibrationConfig, Preset, RigChoice, SequenceConfig,

@@ -315,7 +315,7 @@ fn projected_rect(corners: &[Point3<f64>; 8]) -> Option<[f64; 4]> {
         f64::NEG_INFINITY,
     ];
     for p in corners {
-        if !(p.z > 1e-3) {
+        if p.z.is_nan() || p.z <= 1e-3 {
             return None;
         }
         let (a, b) = (p.x / p.z, p.y / p.z);
