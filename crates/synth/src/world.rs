@@ -776,35 +776,41 @@ impl World {
     /// The sensor images of a rendered frame. `agc_range`: the range an automatic-gain camera
     /// stretches this frame over ([`World::agc_ranges`]); unused with other outputs.
     pub fn images_with_agc(&self, r: &FrameRender, agc_range: Option<[f64; 2]>) -> FrameImages {
-        let mut images = self.images(r);
-        if self.config.thermal_output != ThermalOutput::Fixed8 {
-            let temps = self.measured_thermal(&r.thermal, r.index);
-            let (w, h) = (r.thermal.width, r.thermal.height);
-            images.thermal = match self.config.thermal_output {
-                ThermalOutput::Radiometric16 => ThermalImage::Counts16(radiometric_image(
-                    w,
-                    h,
-                    &temps,
-                    RADIOMETRIC_KELVIN_PER_COUNT,
-                    0.0,
-                )),
-                _ => {
-                    let [temp_min, temp_max] = agc_range.unwrap_or(self.config.thermal_range);
-                    let mapping = ThermalMapping {
-                        temp_min,
-                        temp_max,
-                        ..self.mapping()
-                    };
-                    ThermalImage::Grey8(grey_image(w, h, &temps, &mapping))
-                }
-            };
-        }
-        images
+        let temps = self.measured_thermal(&r.thermal, r.index);
+        let (w, h) = (r.thermal.width, r.thermal.height);
+        let thermal = match self.config.thermal_output {
+            ThermalOutput::Fixed8 => ThermalImage::Grey8(grey_image(w, h, &temps, &self.mapping())),
+            ThermalOutput::Radiometric16 => ThermalImage::Counts16(radiometric_image(
+                w,
+                h,
+                &temps,
+                RADIOMETRIC_KELVIN_PER_COUNT,
+                0.0,
+            )),
+            ThermalOutput::Auto8 => {
+                let [temp_min, temp_max] = agc_range.unwrap_or(self.config.thermal_range);
+                let mapping = ThermalMapping {
+                    temp_min,
+                    temp_max,
+                    ..self.mapping()
+                };
+                ThermalImage::Grey8(grey_image(w, h, &temps, &mapping))
+            }
+        };
+        self.images_with_thermal(r, thermal)
     }
 
     /// The sensor images of a rendered frame (the thermal image with the fixed 8-bit range;
     /// see [`World::images_with_agc`] for the other outputs).
     pub fn images(&self, r: &FrameRender) -> FrameImages {
+        let temps = self.measured_thermal(&r.thermal, r.index);
+        let (w, h) = (r.thermal.width, r.thermal.height);
+        let thermal = ThermalImage::Grey8(grey_image(w, h, &temps, &self.mapping()));
+        self.images_with_thermal(r, thermal)
+    }
+
+    /// The images of a rendered frame around an already measured thermal image.
+    fn images_with_thermal(&self, r: &FrameRender, thermal: ThermalImage) -> FrameImages {
         let key = hash2(self.config.seed, r.index as u64);
         let mapping = self.mapping();
         let d = &r.depth;
@@ -830,23 +836,11 @@ impl World {
                 reg_t_valid.data[i] = 255;
             }
         }
-        let scale = self.config.scale;
         FrameImages {
             rgb: colour_image(&r.rgb, key, true),
             depth: self.config.depth.apply(d, key),
             depth_true: true_depth_mm(d),
-            thermal: ThermalImage::Grey8(grey_image(
-                r.thermal.width,
-                r.thermal.height,
-                &measured_temperatures(
-                    &r.thermal,
-                    mapping.temp_min,
-                    self.config.thermal_blur * scale,
-                    self.config.thermal_noise,
-                    key,
-                ),
-                &mapping,
-            )),
+            thermal,
             mask,
             registered_rgb: reg_rgb,
             registered_rgb_valid: reg_rgb_valid,
