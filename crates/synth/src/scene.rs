@@ -7,7 +7,7 @@
 //! closed shape except the room, which is hit from the inside.
 
 use crate::render::Channels;
-use crate::texture::{value_noise, Texture};
+use crate::texture::{value_noise_cached, NoiseCache, TexCache, Texture};
 use nalgebra::{Isometry3, Point3, Vector3};
 
 /// Smallest accepted ray parameter (metres along the optical axis for camera rays).
@@ -233,6 +233,31 @@ pub struct Scene {
     bounds: Vec<Option<(Point3<f64>, f64)>>,
 }
 
+/// The terms of every object's ray tests that depend only on the ray origin
+/// ([`Scene::ray_origin`]).
+#[derive(Debug, Clone)]
+pub struct RayOrigin {
+    o: Point3<f64>,
+    objects: Vec<OriginObject>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct OriginObject {
+    terms: OriginTerms,
+    /// Bounding sphere: centre minus origin, its squared norm, radius², and a radius a little
+    /// above the true one.
+    bound: Option<(Vector3<f64>, f64, f64, f64)>,
+}
+
+/// What [`Scene::surface_cached`] remembers between calls: the texture cells and noise
+/// lattice square last used, and the last face's reseeded texture seed.
+#[derive(Debug, Clone, Default)]
+pub struct SurfaceCache {
+    texture: TexCache,
+    noise: NoiseCache,
+    reseeded: Option<((u64, u8), u64)>,
+}
+
 /// The appearance of a surface point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceSample {
@@ -286,18 +311,139 @@ impl Shape {
         }
     }
 
+    /// The corners of a box holding the shape, world frame; `None` for the room.
+    pub fn hull_corners(&self) -> Option<[Point3<f64>; 8]> {
+        let (pose, lo, hi) = match *self {
+            Shape::Room { .. } => return None,
+            Shape::Cuboid {
+                world_from_local,
+                half,
+            } => (world_from_local, -half, half),
+            Shape::Sphere { center, radius } => {
+                let r = Vector3::repeat(radius);
+                (Isometry3::translation(center.x, center.y, center.z), -r, r)
+            }
+            Shape::Capsule {
+                world_from_local,
+                length,
+                radius,
+            } => (
+                world_from_local,
+                Vector3::repeat(-radius),
+                Vector3::new(radius, radius, length + radius),
+            ),
+            Shape::Ellipsoid {
+                world_from_local,
+                radii,
+            } => (world_from_local, -radii, radii),
+            Shape::Board {
+                world_from_board,
+                board,
+            } => {
+                let (a, b, c, d) = board.plate_rect();
+                (
+                    world_from_board,
+                    Vector3::new(a, b, -board.paper_gap),
+                    Vector3::new(c, d, board.paper_gap),
+                )
+            }
+        };
+        Some(std::array::from_fn(|k| {
+            let pick = |bit: usize, axis: usize| if k & bit == 0 { lo[axis] } else { hi[axis] };
+            pose * Point3::new(pick(1, 0), pick(2, 1), pick(4, 2))
+        }))
+    }
+
     /// Nearest intersection with `t` in (T_MIN, t_max).
     #[inline]
     pub fn intersect(&self, o: &Point3<f64>, d: &Vector3<f64>, t_max: f64) -> Option<Hit> {
+        self.intersect_from(&self.origin_terms(o), o, d, t_max)
+    }
+
+    /// The terms of [`Shape::intersect`] that depend on the ray origin `o` only.
+    fn origin_terms(&self, o: &Point3<f64>) -> OriginTerms {
         match self {
-            Shape::Room { min, max } => room_hit(min, max, o, d, t_max),
+            Shape::Room { min, max } => OriginTerms::Room {
+                to_min: [min[0] - o[0], min[1] - o[1], min[2] - o[2]],
+                to_max: [max[0] - o[0], max[1] - o[1], max[2] - o[2]],
+            },
             Shape::Cuboid {
                 world_from_local,
                 half,
             } => {
                 let lo = world_from_local.inverse_transform_point(o);
+                OriginTerms::Cuboid {
+                    lo,
+                    to_faces: [0, 1, 2].map(|i| (-half[i] - lo[i], half[i] - lo[i])),
+                }
+            }
+            Shape::Board {
+                world_from_board, ..
+            } => OriginTerms::Local {
+                lo: world_from_board.inverse_transform_point(o),
+            },
+            Shape::Sphere { center, radius } => {
+                let oc = o - center;
+                OriginTerms::Sphere {
+                    c: oc.norm_squared() - radius * radius,
+                    oc,
+                }
+            }
+            Shape::Capsule {
+                world_from_local,
+                length,
+                radius,
+            } => {
+                let lo = world_from_local.inverse_transform_point(o);
+                let o = lo.coords;
+                let r = *radius;
+                let cap = |cz: f64| {
+                    let oc = Vector3::new(o.x, o.y, o.z - cz);
+                    (oc, oc.norm_squared() - r * r)
+                };
+                OriginTerms::Capsule {
+                    lo,
+                    c: o.x * o.x + o.y * o.y - r * r,
+                    caps: [cap(0.0), cap(*length)],
+                }
+            }
+            Shape::Ellipsoid {
+                world_from_local,
+                radii,
+            } => {
+                let lo = world_from_local.inverse_transform_point(o).coords;
+                let so = lo.component_div(radii);
+                OriginTerms::Ellipsoid {
+                    c: so.norm_squared() - 1.0 * 1.0,
+                    so,
+                }
+            }
+        }
+    }
+
+    /// [`Shape::intersect`] with the origin's terms computed beforehand (`terms` must be
+    /// `self.origin_terms(o)`).
+    #[inline]
+    fn intersect_from(
+        &self,
+        terms: &OriginTerms,
+        o: &Point3<f64>,
+        d: &Vector3<f64>,
+        t_max: f64,
+    ) -> Option<Hit> {
+        match (self, terms) {
+            (Shape::Room { .. }, OriginTerms::Room { to_min, to_max }) => {
+                room_hit(to_min, to_max, o, d, t_max)
+            }
+            (
+                Shape::Cuboid {
+                    world_from_local,
+                    half,
+                },
+                OriginTerms::Cuboid { lo, to_faces },
+            ) => {
                 let ld = world_from_local.inverse_transform_vector(d);
-                let (t, axis, sign) = slab(&lo, &ld, half, t_max)?;
+                let (t, axis, sign) = slab(lo, to_faces, &ld, half, t_max)?;
                 let p = lo + ld * t;
                 let mut n = Vector3::zeros();
                 n[axis] = sign;
@@ -310,8 +456,8 @@ impl Shape {
                     face: (2 * axis + usize::from(sign > 0.0)) as u8,
                 })
             }
-            Shape::Sphere { center, radius } => {
-                let t = sphere_t(&(o - center), d, *radius)?;
+            (Shape::Sphere { center, radius }, OriginTerms::Sphere { oc, c }) => {
+                let t = sphere_t_c(oc, *c, d)?;
                 if t >= t_max {
                     return None;
                 }
@@ -325,14 +471,16 @@ impl Shape {
                     face: 0,
                 })
             }
-            Shape::Capsule {
-                world_from_local,
-                length,
-                radius,
-            } => {
-                let lo = world_from_local.inverse_transform_point(o);
+            (
+                Shape::Capsule {
+                    world_from_local,
+                    length,
+                    radius,
+                },
+                OriginTerms::Capsule { lo, c, caps },
+            ) => {
                 let ld = world_from_local.inverse_transform_vector(d);
-                let (t, n) = capsule_hit(&lo.coords, &ld, *length, *radius)?;
+                let (t, n) = capsule_hit(&lo.coords, *c, caps, &ld, *length, *radius)?;
                 if t >= t_max {
                     return None;
                 }
@@ -345,15 +493,16 @@ impl Shape {
                     face: 0,
                 })
             }
-            Shape::Ellipsoid {
-                world_from_local,
-                radii,
-            } => {
-                let lo = world_from_local.inverse_transform_point(o).coords;
+            (
+                Shape::Ellipsoid {
+                    world_from_local,
+                    radii,
+                },
+                OriginTerms::Ellipsoid { so, c },
+            ) => {
                 let ld = world_from_local.inverse_transform_vector(d);
-                let so = lo.component_div(radii);
                 let sd = ld.component_div(radii);
-                let t = sphere_t(&so, &sd, 1.0)?;
+                let t = sphere_t_c(so, *c, &sd)?;
                 if t >= t_max {
                     return None;
                 }
@@ -367,11 +516,13 @@ impl Shape {
                     face: 0,
                 })
             }
-            Shape::Board {
-                world_from_board,
-                board,
-            } => {
-                let lo = world_from_board.inverse_transform_point(o);
+            (
+                Shape::Board {
+                    world_from_board,
+                    board,
+                },
+                OriginTerms::Local { lo },
+            ) => {
                 let ld = world_from_board.inverse_transform_vector(d);
                 if ld.z.abs() < 1e-15 {
                     return None;
@@ -399,14 +550,42 @@ impl Shape {
                     face: 0,
                 })
             }
+            _ => unreachable!("origin terms of another shape"),
         }
     }
 }
 
+/// What [`Shape::intersect`] computes from the ray origin alone; camera rays share their origin,
+/// so this is computed once per object and camera pose instead of once per ray.
+#[derive(Debug, Clone, Copy)]
+enum OriginTerms {
+    /// Room: the corners relative to the origin.
+    Room { to_min: [f64; 3], to_max: [f64; 3] },
+    /// Cuboid: the origin in the local frame, and per axis the lower and upper faces'
+    /// coordinates relative to it.
+    Cuboid {
+        lo: Point3<f64>,
+        to_faces: [(f64, f64); 3],
+    },
+    /// Board: the origin in the board frame.
+    Local { lo: Point3<f64> },
+    /// Sphere: origin minus centre and the constant term of the quadratic.
+    Sphere { oc: Vector3<f64>, c: f64 },
+    /// Capsule: the local origin, the cylinder's constant term, and per end cap the origin
+    /// relative to the cap's centre and the cap's constant term.
+    Capsule {
+        lo: Point3<f64>,
+        c: f64,
+        caps: [(Vector3<f64>, f64); 2],
+    },
+    /// Ellipsoid: the local origin scaled to the unit sphere and its constant term.
+    Ellipsoid { so: Vector3<f64>, c: f64 },
+}
+
 #[inline]
 fn room_hit(
-    min: &Point3<f64>,
-    max: &Point3<f64>,
+    to_min: &[f64; 3],
+    to_max: &[f64; 3],
     o: &Point3<f64>,
     d: &Vector3<f64>,
     t_max: f64,
@@ -415,9 +594,9 @@ fn room_hit(
     let mut axis = 0;
     for i in 0..3 {
         let t = if d[i] > 0.0 {
-            (max[i] - o[i]) / d[i]
+            to_max[i] / d[i]
         } else if d[i] < 0.0 {
-            (min[i] - o[i]) / d[i]
+            to_min[i] / d[i]
         } else {
             continue;
         };
@@ -449,10 +628,12 @@ fn room_hit(
 }
 
 /// Entering hit of a ray with an axis-aligned box centred at the origin: (t, axis, sign of the
-/// outward normal). `None` when missed or when the origin is inside.
+/// outward normal). `None` when missed or when the origin is inside. `to_faces`: per axis
+/// `(-half - o, half - o)`.
 #[inline]
 fn slab(
     o: &Point3<f64>,
+    to_faces: &[(f64, f64); 3],
     d: &Vector3<f64>,
     half: &Vector3<f64>,
     t_max: f64,
@@ -469,8 +650,8 @@ fn slab(
             continue;
         }
         let inv = 1.0 / d[i];
-        let t1 = (-half[i] - o[i]) * inv;
-        let t2 = (half[i] - o[i]) * inv;
+        let t1 = to_faces[i].0 * inv;
+        let t2 = to_faces[i].1 * inv;
         let (ta, tb, s) = if t1 < t2 {
             (t1, t2, -1.0)
         } else {
@@ -489,15 +670,15 @@ fn slab(
     (t_near > T_MIN && t_near <= t_far).then_some((t_near, axis, sign))
 }
 
-/// Near root of |o + t d| = r (origin outside the sphere), if in front.
+/// Near root of |o + t d| = r (origin outside the sphere), if in front; `c` is the constant
+/// term `|o|² - r²`.
 #[inline]
-fn sphere_t(o: &Vector3<f64>, d: &Vector3<f64>, r: f64) -> Option<f64> {
-    let a = d.norm_squared();
-    let b = o.dot(d);
-    let c = o.norm_squared() - r * r;
+fn sphere_t_c(o: &Vector3<f64>, c: f64, d: &Vector3<f64>) -> Option<f64> {
     if c <= 0.0 {
         return None;
     }
+    let a = d.norm_squared();
+    let b = o.dot(d);
     let disc = b * b - a * c;
     if disc < 0.0 || b >= 0.0 {
         return None;
@@ -506,10 +687,14 @@ fn sphere_t(o: &Vector3<f64>, d: &Vector3<f64>, r: f64) -> Option<f64> {
     (t > T_MIN).then_some(t)
 }
 
-/// Capsule along local z from 0 to `len`: (t, local normal).
+/// Capsule along local z from 0 to `len`: (t, local normal). `c`: the cylinder's constant
+/// term `o.x² + o.y² - r²`; `caps`: per end (z = 0, z = len) the origin relative to the cap's
+/// centre and the cap sphere's constant term.
 #[inline]
 fn capsule_hit(
     o: &Vector3<f64>,
+    c: f64,
+    caps: &[(Vector3<f64>, f64); 2],
     d: &Vector3<f64>,
     len: f64,
     r: f64,
@@ -518,7 +703,6 @@ fn capsule_hit(
     let a = d.x * d.x + d.y * d.y;
     if a > 1e-300 {
         let b = o.x * d.x + o.y * d.y;
-        let c = o.x * o.x + o.y * o.y - r * r;
         let disc = b * b - a * c;
         if disc >= 0.0 && c > 0.0 {
             let t = (-b - disc.sqrt()) / a;
@@ -529,9 +713,8 @@ fn capsule_hit(
             }
         }
     }
-    for (cz, below) in [(0.0, true), (len, false)] {
-        let oc = Vector3::new(o.x, o.y, o.z - cz);
-        if let Some(t) = sphere_t(&oc, d, r) {
+    for (&(oc, c), below) in caps.iter().zip([true, false]) {
+        if let Some(t) = sphere_t_c(&oc, c, d) {
             let z = o.z + t * d.z;
             let cap_side = if below { z <= 0.0 } else { z >= len };
             if cap_side && best.is_none_or(|(bt, _)| t < bt) {
@@ -589,41 +772,93 @@ impl Scene {
         t_max: f64,
         hint: Option<u32>,
     ) -> Option<(u32, Hit)> {
+        self.trace_from(&self.ray_origin(o), d, candidates, t_max, hint)
+    }
+
+    /// The origin-dependent terms of every object's tests, for many rays from `o`.
+    pub fn ray_origin(&self, o: &Point3<f64>) -> RayOrigin {
+        let objects = self
+            .objects
+            .iter()
+            .zip(&self.bounds)
+            .map(|(object, bound)| OriginObject {
+                terms: object.shape.origin_terms(o),
+                bound: bound.map(|(c, r2)| {
+                    let oc = c - o;
+                    (oc, oc.norm_squared(), r2, r2.sqrt() * (1.0 + 1e-9))
+                }),
+            })
+            .collect();
+        RayOrigin { o: *o, objects }
+    }
+
+    /// [`Scene::trace_hinted`] for a ray from the origin of `origin` (made by
+    /// [`Scene::ray_origin`] of this scene).
+    #[inline]
+    pub fn trace_from(
+        &self,
+        origin: &RayOrigin,
+        d: &Vector3<f64>,
+        candidates: &[u32],
+        t_max: f64,
+        hint: Option<u32>,
+    ) -> Option<(u32, Hit)> {
+        let o = &origin.o;
         let mut best: Option<(u32, Hit)> = None;
         let mut limit = t_max;
         if let Some(i) = hint.filter(|i| (*i as usize) < self.objects.len()) {
-            if let Some(h) = self.objects[i as usize].shape.intersect(o, d, limit) {
+            let terms = &origin.objects[i as usize].terms;
+            if let Some(h) = self.objects[i as usize]
+                .shape
+                .intersect_from(terms, o, d, limit)
+            {
                 limit = h.t;
                 best = Some((i, h));
             }
         }
         let inv_dd = 1.0 / d.norm_squared();
+        let inv_len = inv_dd.sqrt();
         for &i in candidates {
             if Some(i) == hint {
                 continue;
             }
+            let prepared = &origin.objects[i as usize];
             // Cheap rejection by the bounding sphere: the ray misses it, or it lies entirely
             // beyond the best hit so far.
-            if let Some(Some((c, r2))) = self.bounds.get(i as usize) {
-                let oc = c - o;
+            if let Some((oc, oc2, r2, r_hi)) = &prepared.bound {
                 let along = oc.dot(d);
-                let oc2 = oc.norm_squared();
                 let miss2 = oc2 - along * along * inv_dd;
                 if miss2 > *r2 {
                     continue;
                 }
                 // Entry parameter of the sphere, lower bound of any hit inside it.
-                if oc2 > *r2 && along > 0.0 {
-                    let t_enter = (along - ((r2 - miss2) / inv_dd).sqrt()) * inv_dd;
-                    if t_enter >= limit {
-                        continue;
+                if oc2 > r2 && along > 0.0 {
+                    // The entry parameter is at most along / |d|² (also after rounding), so
+                    // when that is below the limit the square root cannot reject the object.
+                    let t_centre = along * inv_dd;
+                    if t_centre >= limit {
+                        // A lower bound of the entry parameter: the centre's parameter less
+                        // radius / |d|. With a margin far above the rounding of either
+                        // computation, clearing the limit means the exact value clears it too.
+                        let r_step = r_hi * inv_len;
+                        if miss2 >= 0.0 && t_centre - r_step - 1e-9 * (t_centre + r_step) >= limit {
+                            continue;
+                        }
+                        let t_enter = (along - ((r2 - miss2) / inv_dd).sqrt()) * inv_dd;
+                        if t_enter >= limit {
+                            continue;
+                        }
                     }
-                } else if oc2 > *r2 {
+                } else if oc2 > r2 {
                     // Sphere behind the origin.
                     continue;
                 }
             }
-            if let Some(h) = self.objects[i as usize].shape.intersect(o, d, limit) {
+            if let Some(h) =
+                self.objects[i as usize]
+                    .shape
+                    .intersect_from(&prepared.terms, o, d, limit)
+            {
                 limit = h.t;
                 best = Some((i, h));
             }
@@ -640,6 +875,20 @@ impl Scene {
     /// Appearance of object `id` at `hit` of a ray along `d`.
     #[inline]
     pub fn surface(&self, id: u32, hit: &Hit, d: &Vector3<f64>, what: Channels) -> SurfaceSample {
+        self.surface_cached(id, hit, d, what, &mut SurfaceCache::default())
+    }
+
+    /// [`Scene::surface`] through `cache` (for neighbouring pixels, which mostly see the same
+    /// texture cells).
+    #[inline]
+    pub fn surface_cached(
+        &self,
+        id: u32,
+        hit: &Hit,
+        d: &Vector3<f64>,
+        what: Channels,
+        cache: &mut SurfaceCache,
+    ) -> SurfaceSample {
         let object = &self.objects[id as usize];
         let m = match (&object.shape, &self.room_faces, hit.face) {
             (Shape::Room { .. }, Some(faces), 4) => &faces[0],
@@ -653,9 +902,18 @@ impl Scene {
                 patch: 0,
             }
         } else if hit.face == 0 {
-            m.texture.eval(hit.u, hit.v)
+            m.texture.eval_cached(hit.u, hit.v, &mut cache.texture)
         } else {
-            m.texture.reseeded(hit.face as u64).eval(hit.u, hit.v)
+            let key = (m.texture.seed, hit.face);
+            let seed = match cache.reseeded {
+                Some((k, seed)) if k == key => seed,
+                _ => {
+                    let seed = m.texture.reseeded(hit.face as u64).seed;
+                    cache.reseeded = Some((key, seed));
+                    seed
+                }
+            };
+            Texture { seed, ..m.texture }.eval_cached(hit.u, hit.v, &mut cache.texture)
         };
         let mut n = hit.normal;
         if n.dot(d) > 0.0 {
@@ -679,7 +937,8 @@ impl Scene {
             0.0
         } else if m.temp_variation > 0.0 {
             let seed = m.texture.seed ^ 0x7E4D ^ hit.face as u64;
-            m.temperature + m.temp_variation * value_noise(seed, hit.u, hit.v, 0.35)
+            m.temperature
+                + m.temp_variation * value_noise_cached(seed, hit.u, hit.v, 0.35, &mut cache.noise)
         } else {
             m.temperature
         };
