@@ -175,7 +175,18 @@ fn main() {
             .flag("-fno-sanitize-recover=all")
             .flag("-fno-omit-frame-pointer")
             .flag("-g");
-        println!("cargo:rustc-link-arg=-fsanitize={list}");
+        // Rust links with -nodefaultlibs, so the compiler driver adds no sanitiser runtime:
+        // name each one.
+        println!("cargo:rustc-link-arg=-Wl,--no-as-needed");
+        for sanitizer in list.split(',') {
+            match sanitizer.trim() {
+                "address" => println!("cargo:rustc-link-arg=-lasan"),
+                "undefined" => println!("cargo:rustc-link-arg=-lubsan"),
+                other => fail(&format!(
+                    "RDH_SANITIZE: `{other}` is not address or undefined"
+                )),
+            }
+        }
     }
     // The static library is announced first, so the shared libraries it needs follow it on the
     // linker's command line.
