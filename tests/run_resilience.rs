@@ -87,8 +87,9 @@ fn interrupt_work(
             .and_then(|n| n.parse::<usize>().ok());
         if !sent && done.is_some_and(|n| n >= after) {
             for _ in 0..times {
-                let status = Command::new("kill")
-                    .args([&format!("-{signal}"), &pid])
+                // The shell's own kill: a minimal system may have no kill program.
+                let status = Command::new("sh")
+                    .args(["-c", &format!("kill -{signal} {pid}")])
                     .status()
                     .unwrap();
                 assert!(status.success());
