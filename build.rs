@@ -174,7 +174,11 @@ fn main() {
             .flag(format!("-fsanitize={list}"))
             .flag("-fno-sanitize-recover=all")
             .flag("-fno-omit-frame-pointer")
-            .flag("-g");
+            .flag("-g")
+            // Eigen assumes glibc's malloc is 16-byte aligned except under AddressSanitizer,
+            // where it switches to its own aligned blocks; Debian's uninstrumented PCL and Ceres
+            // allocate the plain way, so the core must keep the same allocation ABI.
+            .define("EIGEN_MALLOC_ALREADY_ALIGNED", "1");
         // Rust links with -nodefaultlibs, so the compiler driver adds no sanitiser runtime:
         // name each one.
         println!("cargo:rustc-link-arg=-Wl,--no-as-needed");
