@@ -28,16 +28,7 @@ fn clean() -> &'static (PathBuf, PathBuf) {
         let seq = dir.join("static");
         synth(&seq, "static", RENDERED, &[]);
         let out = dir.join("clean");
-        common::rdhslam(&[
-            "run",
-            seq.to_str().unwrap(),
-            out.to_str().unwrap(),
-            "--deterministic",
-            "--no-map",
-            "--max-frames",
-            &FRAMES.to_string(),
-            "-q",
-        ]);
+        first_frames(&seq, &out, FRAMES);
         (seq, out)
     })
 }
@@ -93,7 +84,9 @@ fn interrupt_work(
                     .status()
                     .unwrap();
                 assert!(status.success());
-                std::thread::sleep(std::time::Duration::from_millis(50));
+                // Close enough that a run still tracking its last frame has not yet reached its
+                // final steps, far enough apart that the two are not merged into one delivery.
+                std::thread::sleep(std::time::Duration::from_millis(15));
             }
             sent = true;
         }

@@ -111,6 +111,34 @@ pub struct CameraInfo {
 /// Why a message could not be decoded.
 pub type DecodeError = String;
 
+/// The field reads both serialisations provide; the messages are built from them.
+trait Fields {
+    fn u8(&mut self, what: &str) -> Result<u8, DecodeError>;
+    fn u32(&mut self, what: &str) -> Result<u32, DecodeError>;
+    fn f64(&mut self, what: &str) -> Result<f64, DecodeError>;
+    fn string(&mut self, what: &str) -> Result<String, DecodeError>;
+    fn header(&mut self) -> Result<Header, DecodeError>;
+
+    fn image_meta(&mut self) -> Result<ImageMeta, DecodeError> {
+        Ok(ImageMeta {
+            header: self.header()?,
+            height: self.u32("height")?,
+            width: self.u32("width")?,
+            encoding: self.string("encoding")?,
+            is_bigendian: self.u8("is_bigendian")? != 0,
+            step: self.u32("step")?,
+        })
+    }
+
+    fn f64s<const N: usize>(&mut self, what: &str) -> Result<[f64; N], DecodeError> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64(what)?;
+        }
+        Ok(out)
+    }
+}
+
 // ---- ROS 1 ----
 
 struct Ros1<'a> {
@@ -132,26 +160,33 @@ impl<'a> Ros1<'a> {
         self.pos = end;
         Ok(s)
     }
+    fn bytes(&mut self, what: &str) -> Result<&'a [u8], DecodeError> {
+        let n = self.u32(what)? as usize;
+        self.take(n, what)
+    }
+}
+
+impl Fields for Ros1<'_> {
     fn u8(&mut self, what: &str) -> Result<u8, DecodeError> {
         Ok(self.take(1, what)?[0])
     }
+
     fn u32(&mut self, what: &str) -> Result<u32, DecodeError> {
         let b = self.take(4, what)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
+
     fn f64(&mut self, what: &str) -> Result<f64, DecodeError> {
         let b = self.take(8, what)?;
         let mut a = [0u8; 8];
         a.copy_from_slice(b);
         Ok(f64::from_le_bytes(a))
     }
-    fn bytes(&mut self, what: &str) -> Result<&'a [u8], DecodeError> {
-        let n = self.u32(what)? as usize;
-        self.take(n, what)
-    }
+
     fn string(&mut self, what: &str) -> Result<String, DecodeError> {
         Ok(String::from_utf8_lossy(self.bytes(what)?).into_owned())
     }
+
     fn header(&mut self) -> Result<Header, DecodeError> {
         let _seq = self.u32("header.seq")?;
         let sec = self.u32("header.stamp.secs")?;
@@ -161,23 +196,6 @@ impl<'a> Ros1<'a> {
             nanosec,
             frame_id: self.string("header.frame_id")?,
         })
-    }
-    fn image_meta(&mut self) -> Result<ImageMeta, DecodeError> {
-        Ok(ImageMeta {
-            header: self.header()?,
-            height: self.u32("height")?,
-            width: self.u32("width")?,
-            encoding: self.string("encoding")?,
-            is_bigendian: self.u8("is_bigendian")? != 0,
-            step: self.u32("step")?,
-        })
-    }
-    fn f64s<const N: usize>(&mut self, what: &str) -> Result<[f64; N], DecodeError> {
-        let mut out = [0.0; N];
-        for v in &mut out {
-            *v = self.f64(what)?;
-        }
-        Ok(out)
     }
 }
 
@@ -247,20 +265,8 @@ impl<'a> Cdr<'a> {
         Ok(b)
     }
 
-    fn u8(&mut self, what: &str) -> Result<u8, DecodeError> {
-        Ok(self.take(1, what)?[0])
-    }
-
-    fn u32(&mut self, what: &str) -> Result<u32, DecodeError> {
-        Ok(u32::from_le_bytes(self.array(what)?))
-    }
-
     fn i32(&mut self, what: &str) -> Result<i32, DecodeError> {
         Ok(i32::from_le_bytes(self.array(what)?))
-    }
-
-    fn f64(&mut self, what: &str) -> Result<f64, DecodeError> {
-        Ok(f64::from_le_bytes(self.array(what)?))
     }
 
     /// A sequence length whose `item_bytes`-byte items must fit in what is left.
@@ -279,6 +285,20 @@ impl<'a> Cdr<'a> {
         let n = self.len(1, what)?;
         self.take(n, what)
     }
+}
+
+impl Fields for Cdr<'_> {
+    fn u8(&mut self, what: &str) -> Result<u8, DecodeError> {
+        Ok(self.take(1, what)?[0])
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, DecodeError> {
+        Ok(u32::from_le_bytes(self.array(what)?))
+    }
+
+    fn f64(&mut self, what: &str) -> Result<f64, DecodeError> {
+        Ok(f64::from_le_bytes(self.array(what)?))
+    }
 
     /// A string: its length counts the terminating NUL.
     fn string(&mut self, what: &str) -> Result<String, DecodeError> {
@@ -296,25 +316,6 @@ impl<'a> Cdr<'a> {
             nanosec,
             frame_id: self.string("header.frame_id")?,
         })
-    }
-
-    fn image_meta(&mut self) -> Result<ImageMeta, DecodeError> {
-        Ok(ImageMeta {
-            header: self.header()?,
-            height: self.u32("height")?,
-            width: self.u32("width")?,
-            encoding: self.string("encoding")?,
-            is_bigendian: self.u8("is_bigendian")? != 0,
-            step: self.u32("step")?,
-        })
-    }
-
-    fn f64s<const N: usize>(&mut self, what: &str) -> Result<[f64; N], DecodeError> {
-        let mut out = [0.0; N];
-        for v in &mut out {
-            *v = self.f64(what)?;
-        }
-        Ok(out)
     }
 }
 
