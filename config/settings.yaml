@@ -30,6 +30,10 @@ LocalMapping.triangulation: 1
 # geometric_check (use their features; points made from them steer the pose only
 # after several frames found them where a static point would be).
 Mask.unknown: "geometric_check"
+# Depth holes at most this many pixels wide (beside depth edges) take the colour and
+# thermal value seen at the background depth that bounds them; 0 leaves them blank.
+# (Filling made more keyframes on synthetic edge-shadow holes: off by default.)
+Registration.depthHoleFill: 0
 # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);
 # a relative path is relative to this file's folder.
 Vocabulary.file: "../third_party/rdhvoc_k10_l4.txt"

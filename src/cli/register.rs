@@ -52,6 +52,10 @@ pub struct RegisterArgs {
     /// Depths beyond this many metres count as no measurement.
     #[arg(long, default_value_t = 20.0)]
     pub max_depth: f32,
+    /// Depth holes at most this many pixels wide take the colour and thermal value seen at
+    /// the background depth that bounds them (their depth stays 0); 0 leaves them blank.
+    #[arg(long, default_value_t = 0, value_name = "PIXELS")]
+    pub hole_fill: usize,
     /// Largest timestamp difference when associating the streams, seconds.
     #[arg(long, default_value_t = 0.02)]
     pub max_time_diff: f64,
@@ -125,6 +129,7 @@ pub fn run(args: &RegisterArgs, quiet: bool) -> Result<()> {
         occlusion_tolerance: args.occlusion_tolerance,
         occlusion_tolerance_rel: args.occlusion_tolerance_rel,
         max_depth: args.max_depth,
+        hole_fill: args.hole_fill,
         ..RegisterOptions::default()
     };
     let mut registrar = Registrar::new(&rig, &options)?;
@@ -189,6 +194,7 @@ pub fn run(args: &RegisterArgs, quiet: bool) -> Result<()> {
             "occlusion_tolerance_rel": options.occlusion_tolerance_rel,
             "zbuffer_cell": options.zbuffer_cell,
             "max_depth": options.max_depth,
+            "hole_fill": options.hole_fill,
         },
         "frames": json_frames,
     });

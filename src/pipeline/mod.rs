@@ -525,7 +525,11 @@ impl<'a> Preparer<'a> {
         rig: &Rig,
         calibration: &Path,
     ) -> Result<Self> {
-        let registrar = Registrar::new(rig, &RegisterOptions::default())
+        let options = RegisterOptions {
+            hole_fill: config.settings.depth_hole_fill,
+            ..RegisterOptions::default()
+        };
+        let registrar = Registrar::new(rig, &options)
             .with_context(|| format!("{}: cannot register with this rig", calibration.display()))?;
         let masker = if config.mask == MaskSource::Thermal {
             let settings = MaskSettings {

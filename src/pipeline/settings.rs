@@ -71,6 +71,9 @@ pub struct RunSettings {
     pub triangulation: bool,
     /// `Mask.unknown`: how pixels outside the thermal view are used.
     pub unknown: UnknownPolicy,
+    /// `Registration.depthHoleFill`: depth holes at most this many pixels wide take the
+    /// colour seen at their background depth (0 = blank); see `RegisterOptions::hole_fill`.
+    pub depth_hole_fill: usize,
     /// `Vocabulary.file`: the place-recognition vocabulary (DBoW2 text format); in the file a
     /// relative path is relative to the settings file's folder.
     pub vocabulary: PathBuf,
@@ -96,6 +99,7 @@ impl Default for RunSettings {
             keyframe_culling: true,
             triangulation: true,
             unknown: UnknownPolicy::GeometricCheck,
+            depth_hole_fill: 0,
             vocabulary: default_vocabulary(),
             loop_closing: true,
             global_bundle_adjustment: true,
@@ -152,6 +156,13 @@ impl RunSettings {
             keyframe_culling: r.flag("LocalMapping.keyframeCulling")?,
             triangulation: r.flag("LocalMapping.triangulation")?,
             unknown,
+            depth_hole_fill: {
+                let v = r.int("Registration.depthHoleFill")?;
+                usize::try_from(v)
+                    .ok()
+                    .filter(|v| *v <= 1000)
+                    .ok_or_else(|| r.bad("Registration.depthHoleFill", "must be 0..=1000 pixels"))?
+            },
             vocabulary: {
                 let v = PathBuf::from(r.text("Vocabulary.file")?);
                 if v.as_os_str().is_empty() {
@@ -215,6 +226,10 @@ impl RunSettings {
              # geometric_check (use their features; points made from them steer the pose only\n\
              # after several frames found them where a static point would be).\n\
              Mask.unknown: \"{}\"\n\
+             # Depth holes at most this many pixels wide (beside depth edges) take the colour and\n\
+             # thermal value seen at the background depth that bounds them; 0 leaves them blank.\n\
+             # (Filling made more keyframes on synthetic edge-shadow holes: off by default.)\n\
+             Registration.depthHoleFill: {}\n\
              # Place-recognition vocabulary for relocalisation (DBoW2 text format, e.g. ORB-SLAM2's ORBvoc.txt);\n\
              # a relative path is relative to this file's folder.\n\
              Vocabulary.file: \"{}\"\n\
@@ -239,6 +254,7 @@ impl RunSettings {
             b(self.keyframe_culling),
             b(self.triangulation),
             unknown_policy_name(self.unknown),
+            self.depth_hole_fill,
             self.vocabulary.display(),
             b(self.loop_closing),
             b(self.global_bundle_adjustment),

@@ -31,9 +31,15 @@
 //!    ([`Registrar::register_radiometric_into`]); the RDH frame's 8-bit thermal image then
 //!    shows those temperatures through the calibration's display window and polarity.
 //!
-//! Every output pixel is written on every frame: a pixel without depth, without a valid
-//! bearing, outside a camera's view or occluded holds 0 and validity 0 (never a stale or
-//! guessed value). A rig without a thermal camera gives an all-zero thermal image and
+//! Depth holes at most [`RegisterOptions::hole_fill`] pixels wide are the exception to "no
+//! depth, no colour": they are projected at the farther of the depths bounding them (the
+//! background beside a depth edge, which the depth camera's edge shadow hides; see `holes`)
+//! and, when that guessed point is seen and not occluded, take its colour and thermal value.
+//! Their depth stays 0: the tracker uses them as features without depth.
+//!
+//! Every output pixel is written on every frame: a pixel without depth (beyond those narrow
+//! holes), without a valid bearing, outside a camera's view or occluded holds 0 and validity
+//! 0 (never a stale value). A rig without a thermal camera gives an all-zero thermal image and
 //! validity. When the colour camera *is* the depth camera (identity extrinsics, same
 //! intrinsics, distortion and size, as in 7-Scenes' registered data), colour is copied pixel
 //! for pixel with no resampling and no occlusion test, and is valid also where depth is
@@ -54,6 +60,7 @@ use nalgebra::Point2;
 use rdh_core::image::{DepthImage, GrayImage, Image, RgbImage};
 use rdh_core::{PinholeCamera, RawFrame, RdhFrame, Rig, ThermalImage};
 
+mod holes;
 mod reach;
 mod sample;
 mod simd;
@@ -136,6 +143,13 @@ pub struct RegisterOptions {
     /// Depths beyond this many metres are treated as no measurement (default 20; 7-Scenes
     /// stores 65535 for missing depth).
     pub max_depth: f32,
+    /// Depth holes at most this many depth pixels wide (along a row, else a column) take the
+    /// colour and thermal values seen at the farther of the depths bounding them, i.e. the
+    /// background beside a depth edge; their depth stays 0. 0 (the default) leaves every
+    /// hole blank: on synthetic sequences with edge-shadow holes, filling them doubled the
+    /// keyframes and cost accuracy (features on occlusion boundaries are not fixed points).
+    /// Same-camera colour needs no depth and is kept in every hole.
+    pub hole_fill: usize,
 }
 
 impl Default for RegisterOptions {
@@ -148,6 +162,7 @@ impl Default for RegisterOptions {
             occlusion_tolerance_rel: 0.02,
             zbuffer_cell: 1.5,
             max_depth: 20.0,
+            hole_fill: 0,
         }
     }
 }
@@ -166,6 +181,9 @@ impl RegisterOptions {
         }
         if self.max_depth.is_nan() || self.max_depth <= 0.0 {
             return bad("max_depth must be positive");
+        }
+        if self.hole_fill > 1000 {
+            return bad("hole_fill must be at most 1000 pixels");
         }
         Ok(())
     }
@@ -198,6 +216,9 @@ pub struct Registrar {
     display: Vec<u8>,
     /// Registered counts when the caller does not keep them.
     counts: Image<u16>,
+    /// The frame's depth with narrow holes given a depth guess (the points projected into
+    /// targets with a baseline).
+    guessed: Vec<f32>,
 }
 
 fn size_text(w: usize, h: usize, c: usize) -> String {
@@ -262,6 +283,7 @@ impl Registrar {
             thermal,
             display,
             counts: Image::new(0, 0, 1),
+            guessed: Vec::new(),
         })
     }
 
@@ -451,6 +473,14 @@ impl Registrar {
         let occlusion = o
             .occlusion
             .then_some((o.occlusion_tolerance, o.occlusion_tolerance_rel));
+        let baseline_target =
+            !self.rgb.identity || self.thermal.as_ref().is_some_and(|t| !t.identity);
+        let projected: &[f32] = if baseline_target && o.hole_fill > 0 {
+            holes::fill_narrow_holes(&out.depth.data, w, o.hole_fill, &mut self.guessed);
+            &self.guessed
+        } else {
+            &out.depth.data
+        };
         if self.rgb.identity {
             // Pixel for pixel the depth camera: the colour of a depth hole is known without
             // its depth. Kinect holes sit on the edges of objects, where the corners are;
@@ -459,9 +489,9 @@ impl Registrar {
             out.rgb.data.copy_from_slice(&raw.rgb.data);
             out.rgb_valid.data.fill(255);
         } else {
-            self.rgb.project_all(&out.depth.data, w, o.occlusion);
+            self.rgb.project_all(projected, w, o.occlusion);
             self.rgb.sample::<3>(
-                (&out.depth.data, w),
+                (projected, w),
                 &raw.rgb.data,
                 o.rgb_sampling,
                 occlusion,
@@ -486,9 +516,9 @@ impl Registrar {
                         *ok = if seen { 255 } else { 0 };
                     }
                 } else {
-                    t.project_all(&out.depth.data, w, o.occlusion);
+                    t.project_all(projected, w, o.occlusion);
                     t.sample16(
-                        (&out.depth.data, w),
+                        (projected, w),
                         &img.data,
                         o.thermal_sampling,
                         occlusion,
@@ -525,9 +555,9 @@ impl Registrar {
                 }
             }
             (Some(t), Some(ThermalImage::Grey8(img))) => {
-                t.project_all(&out.depth.data, w, o.occlusion);
+                t.project_all(projected, w, o.occlusion);
                 t.sample::<1>(
-                    (&out.depth.data, w),
+                    (projected, w),
                     &img.data,
                     o.thermal_sampling,
                     occlusion,

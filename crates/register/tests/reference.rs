@@ -1,5 +1,6 @@
 //! The optimised registration against a straightforward reference implementation of the
-//! model (the crate's original per-pixel code: lift, move, project, z-buffer, sample), on a
+//! model (the crate's original per-pixel code: lift, move, project, z-buffer, sample, plus a
+//! per-pixel search for the depth guesses of narrow holes), on a
 //! real synthetic frame of the paper rig and of the wide-thermal rig.
 //!
 //! Tolerance: the optimised code pre-rotates the bearings (`z (R b) + t` instead of
@@ -158,6 +159,46 @@ fn reference(
     (out, valid)
 }
 
+/// Reference depth guesses: a hole pixel takes the larger of the nearest measured depths to
+/// its left and right when they are at most `max_gap` + 1 pixels apart; otherwise, the same
+/// along its column (measured depths only).
+fn reference_guesses(z: &[f32], w: usize, max_gap: usize) -> Vec<f32> {
+    let h = z.len() / w;
+    let bound = |x: usize, y: usize, dx: isize, dy: isize| -> Option<(f32, usize)> {
+        let (mut x, mut y, mut steps) = (x as isize, y as isize, 0usize);
+        loop {
+            x += dx;
+            y += dy;
+            steps += 1;
+            if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+                return None;
+            }
+            let v = z[y as usize * w + x as usize];
+            if v > 0.0 {
+                return Some((v, steps));
+            }
+        }
+    };
+    let mut out = z.to_vec();
+    for y in 0..h {
+        for x in 0..w {
+            if z[y * w + x] > 0.0 {
+                continue;
+            }
+            for (dx, dy) in [(1, 0), (0, 1)] {
+                if let (Some((a, sa)), Some((b, sb))) = (bound(x, y, -dx, -dy), bound(x, y, dx, dy))
+                {
+                    if sa + sb - 1 <= max_gap {
+                        out[y * w + x] = a.max(b);
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
 fn compare(name: &str, got: (&[u8], &[u8]), want: (Vec<u8>, Vec<u8>), c: usize, nearest: bool) {
     let n = want.1.len();
     let mut flips = 0;
@@ -210,15 +251,28 @@ fn optimised_registration_matches_the_reference_model() {
         let seq = Sequence::open(dir.path(), &SequenceOptions::default()).unwrap();
         let rig: Rig = seq.rig.unwrap();
         let raw: RawFrame = seq.load(0).unwrap();
-        for sampling in [Sampling::Bilinear, Sampling::Nearest] {
+        for (sampling, hole_fill) in [
+            (Sampling::Bilinear, 0),
+            (Sampling::Bilinear, 8),
+            (Sampling::Nearest, 8),
+        ] {
             let o = RegisterOptions {
                 rgb_sampling: sampling,
                 thermal_sampling: sampling,
+                hole_fill,
                 ..RegisterOptions::default()
             };
             let mut reg = Registrar::new(&rig, &o).unwrap();
             let f = reg.register(&raw).unwrap();
-            let z = &f.depth.data;
+            let z = &reference_guesses(&f.depth.data, rig.depth.width, hole_fill);
+            if hole_fill > 0 {
+                let guessed = (0..z.len())
+                    .filter(|&i| f.depth.data[i] == 0.0 && z[i] > 0.0)
+                    .count();
+                // The synthetic depth's edge dropouts and flying-pixel rejections.
+                assert!(guessed > 500, "{guessed} holes guessed");
+                assert!(f.depth.data.iter().zip(z).all(|(a, b)| *a == 0.0 || a == b));
+            }
             let want = reference(
                 &reg,
                 z,

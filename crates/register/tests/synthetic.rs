@@ -517,3 +517,129 @@ fn registers_the_real_7scenes_frames() {
         assert!(depth > 640 * 480 / 2);
     }
 }
+
+/// A copy of `depth` (file units, `factor` per metre) with a band of `band` pixels zeroed on
+/// the far side of every horizontal depth edge of more than 15 cm: the shadow a real depth
+/// camera leaves beside foreground edges.
+fn carve_edge_shadows(depth: &DepthMmImage, factor: f64, band: usize) -> (DepthMmImage, Vec<bool>) {
+    let (w, h) = (depth.width, depth.height);
+    let jump = (0.15 * factor) as i32;
+    let mut out = depth.clone();
+    let mut carved = vec![false; w * h];
+    for y in 0..h {
+        let row = &depth.data[y * w..(y + 1) * w];
+        for x in 0..w - 1 {
+            let (a, b) = (row[x] as i32, row[x + 1] as i32);
+            if a == 0 || b == 0 {
+                continue;
+            }
+            let far: Vec<usize> = if b - a > jump {
+                (x + 1..(x + 1 + band).min(w)).collect()
+            } else if a - b > jump {
+                (x.saturating_sub(band - 1)..=x).collect()
+            } else {
+                continue;
+            };
+            for k in far {
+                out.data[y * w + k] = 0;
+                carved[y * w + k] = true;
+            }
+        }
+    }
+    (out, carved)
+}
+
+/// Narrow depth holes beside depth edges take the colour the colour camera sees there (the
+/// background), checked against the true registered colour; blank without hole filling.
+#[test]
+fn edge_shadow_holes_take_the_background_colour() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = synth(dir.path(), Preset::Sitting, RigChoice::Paper, 2, 1.0);
+    let rig = seq.rig.unwrap();
+    let (w, h) = (rig.depth.width, rig.depth.height);
+    let on = RegisterOptions {
+        hole_fill: 8,
+        ..RegisterOptions::default()
+    };
+    let mut fill = Registrar::new(&rig, &on).unwrap();
+    let off = RegisterOptions::default();
+    assert_eq!(off.hole_fill, 0, "holes are blank by default");
+    let mut blank = Registrar::new(&rig, &off).unwrap();
+    let (mut holes, mut seen, mut filled, mut wrong, mut err_sum) = (0usize, 0, 0, 0, 0.0);
+    let (mut other, mut other_differ) = (0usize, 0usize);
+    // The same pixels registered with their measured depth (before carving): how well the
+    // colour of these edge pixels can be placed at all.
+    let (mut measured, mut measured_err, mut measured_wrong) = (0usize, 0.0, 0usize);
+    let colour_error = |f: &RdhFrame, t: &Truth, k: usize| -> f64 {
+        (0..3)
+            .map(|c| (f.rgb.data[3 * k + c] as f64 - t.rgb.data[3 * k + c] as f64).abs())
+            .sum::<f64>()
+            / 3.0
+    };
+    for i in 0..seq.len() {
+        let mut raw = seq.load(i).unwrap();
+        let uncarved = blank.register(&raw).unwrap();
+        let (carved_depth, carved) = carve_edge_shadows(&raw.depth, rig.depth_factor, 4);
+        raw.depth = carved_depth;
+        let a = fill.register(&raw).unwrap();
+        let b = blank.register(&raw).unwrap();
+        let t = truth(dir.path(), i);
+        for k in 0..w * h {
+            if carved[k] && uncarved.rgb_valid.data[k] > 0 && t.rgb_valid.data[k] > 0 {
+                measured += 1;
+                let e = colour_error(&uncarved, &t, k);
+                measured_err += e;
+                measured_wrong += usize::from(e > 40.0);
+            }
+            if !carved[k] {
+                if a.depth.data[k] > 0.0 {
+                    other += 1;
+                    other_differ += usize::from(a.rgb_valid.data[k] != b.rgb_valid.data[k]);
+                }
+                continue;
+            }
+            holes += 1;
+            assert_eq!(a.depth.data[k], 0.0, "a filled hole keeps depth 0");
+            assert_eq!(b.rgb_valid.data[k], 0, "without filling a hole is blank");
+            if t.rgb_valid.data[k] == 0 {
+                continue;
+            }
+            seen += 1;
+            if a.rgb_valid.data[k] > 0 {
+                filled += 1;
+                let e = colour_error(&a, &t, k);
+                err_sum += e;
+                wrong += usize::from(e > 40.0);
+            }
+        }
+    }
+    let filled_share = filled as f64 / seen.max(1) as f64;
+    let mae = err_sum / filled.max(1) as f64;
+    let wrong_share = wrong as f64 / filled.max(1) as f64;
+    let other_share = other_differ as f64 / other.max(1) as f64;
+    let measured_mae = measured_err / measured.max(1) as f64;
+    let measured_wrong_share = measured_wrong as f64 / measured.max(1) as f64;
+    println!(
+        "{holes} carved hole pixels, {seen} seen by the colour camera in truth: {filled} filled \
+         ({:.1} %), MAE {mae:.2}, {wrong} off by > 40 ({:.2} %); the same pixels with their \
+         measured depth: {measured} valid, MAE {measured_mae:.2}, off by > 40 {:.2} %; validity \
+         of other pixels changed on {:.3} %",
+        100.0 * filled_share,
+        100.0 * wrong_share,
+        100.0 * measured_wrong_share,
+        100.0 * other_share
+    );
+    assert!(holes > 2000, "the preset should have depth edges: {holes}");
+    assert!(filled_share > 0.75, "{filled} of {seen} holes filled");
+    // Edge pixels are where a misplaced sample costs most; the guess must place colour
+    // about as well as the measured depth does there.
+    assert!(
+        mae < 1.5 * measured_mae + 1.0,
+        "MAE {mae} vs {measured_mae}"
+    );
+    assert!(
+        wrong_share < 1.5 * measured_wrong_share + 0.01,
+        "{wrong} of {filled} filled holes have a wrong colour ({measured_wrong_share} measured)"
+    );
+    assert!(other_share < 0.005, "{other_differ} of {other}");
+}
