@@ -5,7 +5,8 @@
 //! - [`image`] and [`frame`]: plain images and the RDH frame (registered RGB, depth, thermal).
 //! - [`calibration`]: the rig file (OpenCV FileStorage YAML).
 //! - [`sequence`]: the sequence folder reader (TUM-style lists, timestamp association).
-//! - [`tum`]: TUM trajectory files.
+//! - [`tum`], [`kitti`], [`euroc`]: trajectory files (TUM, KITTI odometry, EuRoC CSV);
+//!   [`trajectory_file`] tells them apart and reads or writes any of them.
 //! - [`atomic`]: outputs written to a temporary name and renamed.
 //!
 //! Units are metres, seconds and radians inside the code; millimetres only at the file boundary.
@@ -14,12 +15,15 @@ pub mod atomic;
 pub mod calibration;
 pub mod camera;
 pub mod error;
+pub mod euroc;
 pub mod frame;
 pub mod fs_yaml;
 pub mod image;
+pub mod kitti;
 pub mod pose;
 pub mod real_data;
 pub mod sequence;
+pub mod trajectory_file;
 pub mod tum;
 
 pub use calibration::{Rig, ThermalCamera, ThermalEncoding, ThermalPolarity};

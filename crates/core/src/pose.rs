@@ -93,3 +93,30 @@ pub fn pose_from_tum(t: [f64; 3], q_xyzw: [f64; 4]) -> Option<Pose> {
         UnitQuaternion::from_quaternion(q),
     ))
 }
+
+/// The angle of the rotation between two poses' orientations, radians, in [0, pi]. Computed as
+/// `2 atan2(|v|, |w|)` of the relative quaternion: `UnitQuaternion::angle` goes through `acos(w)`,
+/// which cannot resolve angles below about 1e-8 rad.
+pub fn rotation_angle_between(a: &Pose, b: &Pose) -> f64 {
+    let q = (a.rotation.inverse() * b.rotation).into_inner();
+    2.0 * q.imag().norm().atan2(q.w.abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn small_rotation_angles_are_resolved() {
+        let a = Pose::new(Vector3::zeros(), Vector3::new(0.3, -2.0, 1.0));
+        for angle in [0.0, 1e-12, 1e-9, 1e-6, 0.5, std::f64::consts::PI - 1e-9] {
+            let b = a * Pose::new(Vector3::zeros(), Vector3::new(0.0, angle, 0.0));
+            let got = rotation_angle_between(&a, &b);
+            assert!(
+                (got - angle).abs() < 1e-15 + 1e-12 * angle,
+                "{angle}: {got}"
+            );
+        }
+    }
+}
