@@ -1,4 +1,5 @@
-//! End-to-end tests of `rdhslam eval` and `rdhslam transform` through the real binary.
+//! End-to-end tests of `rdhslam eval` and `rdhslam transform` (world frames and format
+//! conversions) through the real binary.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
 use std::path::{Path, PathBuf};
@@ -171,4 +172,114 @@ fn bad_input_fails_with_a_message_naming_it() {
     let out = rdhslam(&["transform", s(&gt), s(&shifted), "--translation", "1,2"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--translation"));
+}
+
+fn largest_differences(a: &Path, b: &Path) -> (f64, f64) {
+    use rdhslam::core::pose::rotation_angle_between;
+    use rdhslam::core::tum::read_tum;
+    let (a, b) = (read_tum(a).unwrap(), read_tum(b).unwrap());
+    assert_eq!(a.timestamps(), b.timestamps());
+    a.poses
+        .iter()
+        .zip(&b.poses)
+        .fold((0.0f64, 0.0f64), |(dt, dr), (p, q)| {
+            let t =
+                (p.world_from_cam.translation.vector - q.world_from_cam.translation.vector).norm();
+            (
+                dt.max(t),
+                dr.max(rotation_angle_between(&p.world_from_cam, &q.world_from_cam)),
+            )
+        })
+}
+
+/// TUM -> KITTI -> EuRoC -> TUM gives the poses and times back; formats are told from the
+/// names, and a KITTI file's times from the file written beside it.
+#[test]
+fn transform_converts_between_tum_kitti_and_euroc() {
+    let dir = tempfile::tempdir().unwrap();
+    let gt = fixture_groundtruth();
+    let kitti = dir.path().join("gt.kitti.txt");
+    let euroc = dir.path().join("gt.csv");
+    let back = dir.path().join("back.txt");
+    let said = ok(&["transform", s(&gt), s(&kitti)]);
+    assert!(said.contains("tum -> kitti"), "{said}");
+    assert!(dir.path().join("gt.kitti.times.txt").exists());
+    let out = rdhslam(&["transform", s(&kitti), s(&euroc)]);
+    assert!(out.status.success());
+    let note = String::from_utf8_lossy(&out.stderr);
+    assert!(note.contains("gt.kitti.times.txt"), "{note}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("kitti -> euroc"));
+    ok(&["transform", s(&euroc), s(&back)]);
+    let (dt, dr) = largest_differences(&gt, &back);
+    assert!(dt < 1e-15 && dr < 1e-15, "{dt} m, {dr} rad");
+
+    // The same through named formats and a change of world frame on the way.
+    let moved_kitti = dir.path().join("moved.data");
+    let moved = dir.path().join("moved.txt");
+    let moved_direct = dir.path().join("moved_direct.txt");
+    let frame = ["--translation", "1,-2,0.5", "--rotation-deg", "10,20,-30"];
+    ok(&[
+        &["transform", s(&gt), s(&moved_kitti), "--to", "kitti"][..],
+        &frame,
+    ]
+    .concat());
+    let times = dir.path().join("moved.times.txt");
+    ok(&[
+        "transform",
+        s(&moved_kitti),
+        s(&moved),
+        "--from",
+        "kitti",
+        "--times",
+        s(&times),
+    ]);
+    ok(&[&["transform", s(&gt), s(&moved_direct)][..], &frame].concat());
+    let (dt, dr) = largest_differences(&moved_direct, &moved);
+    assert!(dt < 1e-14 && dr < 1e-14, "{dt} m, {dr} rad");
+}
+
+#[test]
+fn kitti_times_and_undetectable_formats() {
+    let dir = tempfile::tempdir().unwrap();
+    let poses = dir.path().join("poses.txt");
+    std::fs::write(&poses, "1 0 0 0 0 1 0 0 0 0 1 0\n1 0 0 1 0 1 0 0 0 0 1 0\n").unwrap();
+    // No times anywhere: the line index, said on stderr.
+    let out_tum = dir.path().join("out.txt");
+    let out = rdhslam(&["transform", s(&poses), s(&out_tum)]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("pose i is at i seconds"));
+    let read = |p: &Path| rdhslam::core::tum::read_tum(p).unwrap();
+    let t = read(&out_tum);
+    assert_eq!(t.timestamps(), [0.0, 1.0]);
+    assert_eq!(t.poses[1].position(), nalgebra::Point3::new(1.0, 0.0, 0.0));
+    ok(&["transform", s(&poses), s(&out_tum), "--rate", "10"]);
+    assert_eq!(read(&out_tum).timestamps(), [0.0, 0.1]);
+    // A times file of another length.
+    let times = dir.path().join("t.txt");
+    std::fs::write(&times, "0.0\n").unwrap();
+    let out = rdhslam(&["transform", s(&poses), s(&out_tum), "--times", s(&times)]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("t.txt") && err.contains("1 times"), "{err}");
+    // --times for a TUM input is refused.
+    let gt = fixture_groundtruth();
+    let out = rdhslam(&["transform", s(&gt), s(&out_tum), "--times", s(&times)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("read as tum"));
+    // Neither 8 nor 12 numbers: the format must be named.
+    let odd = dir.path().join("odd.txt");
+    std::fs::write(&odd, "1 2 3 4\n").unwrap();
+    let out = rdhslam(&["transform", s(&odd), s(&out_tum)]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("odd.txt:1: cannot tell") && err.contains("--from"),
+        "{err}"
+    );
+    // A bad EuRoC line is named.
+    let csv = dir.path().join("bad.csv");
+    std::fs::write(&csv, "#h\n1,0,0,0,1,0,0,0\n2,0,0\n").unwrap();
+    let out = rdhslam(&["transform", s(&csv), s(&out_tum)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.csv:3: expected at least 8"));
 }

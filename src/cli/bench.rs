@@ -163,6 +163,8 @@ fn run_one(
         sequence: sequence.to_path_buf(),
         bag: Default::default(),
         calibration: calibration.map(Path::to_path_buf),
+        associations: None,
+        trajectory_format: rdhslam::core::trajectory_file::TrajectoryFormat::Tum,
         settings: settings.clone(),
         mask,
         deterministic: true,

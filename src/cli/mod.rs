@@ -21,7 +21,8 @@ use clap::{Parser, Subcommand};
 
 /// rdhslam: visual SLAM for indoor scenes with moving people (RGB-D + thermal).
 ///
-/// Trajectories are TUM files (`timestamp tx ty tz qx qy qz qw`, camera-to-world, metres).
+/// Trajectories are TUM files (`timestamp tx ty tz qx qy qz qw`, camera-to-world, metres);
+/// `run --trajectory-format` and `transform` also write KITTI and EuRoC files.
 /// Every output is written to a temporary name and renamed, so an interrupted run never leaves
 /// a half-written file.
 #[derive(Debug, Parser)]
@@ -45,7 +46,8 @@ pub enum Command {
     /// Evaluate trajectories: ATE and RPE against ground truth (evo's definitions), and the
     /// difference between two estimates of the same sequence (e.g. rdhslam vs plain ORB-SLAM2).
     Eval(eval::EvalArgs),
-    /// Move every pose of a trajectory by one rigid transform of the world frame.
+    /// Move every pose of a trajectory by one rigid transform of the world frame, and convert
+    /// it between the TUM, KITTI and EuRoC formats.
     Transform(transform::TransformArgs),
     /// Render a synthetic RDH sequence (RGB, depth, thermal with exact ground truth: poses,
     /// person masks and geometry, registered renders) or a calibration set of the heated

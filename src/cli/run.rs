@@ -24,8 +24,22 @@ pub struct RunArgs {
     /// occupancy, as ROS octomap_server loads). Created if missing.
     pub out: PathBuf,
     /// Rig calibration file (default: SEQUENCE/calibration.yaml; required for a bag file).
+    /// config/ has presets for the TUM RGB-D cameras: tum_fr1.yaml, tum_fr2.yaml, tum_fr3.yaml.
     #[arg(long, value_name = "FILE")]
     pub calibration: Option<PathBuf>,
+    /// Pair the colour and depth images as FILE lists them: the TUM RGB-D benchmark's
+    /// `associate.py rgb.txt depth.txt` output, `t_rgb rgb/x.png t_depth depth/y.png` per line,
+    /// paths relative to SEQUENCE (what ORB-SLAM2's RGB-D examples read). Default: rgb.txt and
+    /// depth.txt paired by nearest time within 20 ms. Frame times are the depth times.
+    #[arg(long, value_name = "FILE")]
+    pub associations: Option<PathBuf>,
+    /// Also write the trajectories in another format beside the TUM files (which are always
+    /// written; eval, map and bench read them): `kitti` adds CameraTrajectory.kitti.txt (12
+    /// numbers per line, row-major 3x4 camera-to-world [R|t]) and CameraTrajectory.kitti.times.txt
+    /// (seconds, one per pose), `euroc` adds CameraTrajectory.euroc.csv (EuRoC ground-truth
+    /// CSV, nanoseconds); likewise for KeyFrameTrajectory.
+    #[arg(long, value_enum, default_value = "tum", value_name = "FORMAT")]
+    pub trajectory_format: super::transform::FormatArg,
     /// Settings file (OpenCV FileStorage YAML, ORB-SLAM2 key names; every key required — start
     /// from config/settings.yaml or `--write-settings`). Default: the built-in defaults.
     #[arg(long, value_name = "FILE")]
@@ -177,6 +191,8 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
         sequence: args.sequence.clone(),
         bag: args.topics.bag_input(),
         calibration: args.calibration.clone(),
+        associations: args.associations.clone(),
+        trajectory_format: args.trajectory_format.format(),
         settings,
         mask,
         deterministic: args.deterministic,

@@ -30,6 +30,7 @@ use anyhow::{bail, Context, Result};
 use dense::{DenseMap, DenseMapper, DenseSettings};
 use dense_worker::{DenseWorker, KeyframeImages};
 use rdh_core::sequence::read_gray_png;
+use rdh_core::trajectory_file::TrajectoryFormat;
 use rdh_core::{Rig, Trajectory};
 use rdh_mask::{MaskSettings, Masker};
 use rdh_register::{RegisterOptions, Registrar};
@@ -62,6 +63,11 @@ pub struct RunConfig {
     pub bag: BagInput,
     /// The rig; `None` = `SEQUENCE/calibration.yaml`.
     pub calibration: Option<PathBuf>,
+    /// An `associate.py` file pairing a folder's colour and depth images; `None` = pair
+    /// `rgb.txt` and `depth.txt` by time.
+    pub associations: Option<PathBuf>,
+    /// The trajectories are written as TUM, and also in this format when it is another.
+    pub trajectory_format: TrajectoryFormat,
     /// Algorithm parameters.
     pub settings: RunSettings,
     /// Person masks.
@@ -474,7 +480,13 @@ fn open_inputs(config: &RunConfig) -> Result<Inputs> {
             calibration.display()
         );
     }
-    let source = source::open_source(&config.sequence, &rig, &config.bag, needs_thermal)?;
+    let source = source::open_source(
+        &config.sequence,
+        &rig,
+        &config.bag,
+        needs_thermal,
+        config.associations.as_deref(),
+    )?;
     if source.is_empty() {
         bail!("{}: no associated frames", config.sequence.display());
     }

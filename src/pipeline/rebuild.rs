@@ -9,6 +9,7 @@ use super::settings::RunSettings;
 use super::undistort::Undistorter;
 use super::{open_inputs, pinhole, MaskSource, Preparer, RunConfig};
 use anyhow::{bail, Context, Result};
+use rdh_core::trajectory_file::TrajectoryFormat;
 use rdh_core::tum::read_tum;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -40,6 +41,8 @@ pub fn run_config_of(run: &Path) -> Result<RunConfig> {
         sequence: PathBuf::from(text_of("sequence")?),
         bag: bag_input_of(&json),
         calibration: Some(PathBuf::from(text_of("calibration")?)),
+        associations: json["associations"].as_str().map(PathBuf::from),
+        trajectory_format: TrajectoryFormat::Tum,
         settings,
         mask,
         deterministic: json["deterministic"].as_bool().unwrap_or(true),

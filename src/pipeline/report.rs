@@ -1,5 +1,6 @@
 //! The outputs of a run: `CameraTrajectory.txt` and `KeyFrameTrajectory.txt` (TUM,
-//! camera-to-world, the names ORB-SLAM2 uses) and `run.json` (settings, tracking states and
+//! camera-to-world, the names ORB-SLAM2 uses; with another trajectory format also
+//! `*.kitti.txt` + `*.kitti.times.txt` or `*.euroc.csv` beside them) and `run.json` (settings, tracking states and
 //! counts per frame, local-mapping counters, median and mean time per stage, and a `dense`
 //! section: settings, points after each stage, file sizes, time per stage) and the dense map
 //! (`map.ply`, `map.pcd`, `map.ot`, `map.bt`, see [`super::dense`]); for a bag, a `bag` section
@@ -11,6 +12,7 @@ use super::{FrameRecord, RunConfig, RunEnd, RunOutput};
 use crate::slam::TrackingState;
 use anyhow::Result;
 use rdh_core::atomic::write_atomic;
+use rdh_core::trajectory_file::{write_trajectory, TrajectoryFormat};
 use rdh_core::tum::write_tum;
 use serde_json::{json, Value};
 use std::path::Path;
@@ -82,6 +84,8 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
         })),
         "bag": output.bag,
         "calibration": output.calibration.display().to_string(),
+        "associations": config.associations.as_ref().map(|p| p.display().to_string()),
+        "trajectory_format": config.trajectory_format.name(),
         "mask": match &config.mask {
             super::MaskSource::None => "none".to_owned(),
             super::MaskSource::Thermal => "thermal".to_owned(),
@@ -195,11 +199,18 @@ pub fn write_outputs(
 ) -> Result<()> {
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("cannot create output folder {}: {e}", out.display()))?;
-    write_tum(&out.join("CameraTrajectory.txt"), &output.camera_trajectory)?;
-    write_tum(
-        &out.join("KeyFrameTrajectory.txt"),
-        &output.keyframe_trajectory,
-    )?;
+    // The TUM files are always written: `eval`, `map` and `bench` read them.
+    for (name, trajectory) in [
+        ("CameraTrajectory.txt", &output.camera_trajectory),
+        ("KeyFrameTrajectory.txt", &output.keyframe_trajectory),
+    ] {
+        let tum = out.join(name);
+        write_tum(&tum, trajectory)?;
+        if config.trajectory_format != TrajectoryFormat::Tum {
+            let path = config.trajectory_format.beside(&tum);
+            write_trajectory(&path, trajectory, config.trajectory_format)?;
+        }
+    }
     if let Some(dense) = output.dense.as_mut() {
         super::dense::write_map(out, dense)?;
     }

@@ -103,15 +103,25 @@ pub fn calibration_of(input: &Path, calibration: Option<&Path>) -> Result<PathBu
     Ok(rdh_core::calibration::calibration_path(input))
 }
 
-/// Open the frames of `input`, a sequence folder or a bag, for `rig`.
+/// Open the frames of `input`, a sequence folder or a bag, for `rig`; a folder's colour and
+/// depth images are paired by `associations` when given (an `associate.py` file).
 pub fn open_source(
     input: &Path,
     rig: &Rig,
     bag: &BagInput,
     require_thermal: bool,
+    associations: Option<&Path>,
 ) -> Result<Box<dyn FrameSource>> {
     let max_time_diff = SequenceOptions::default().max_time_diff;
     if rdh_bag::is_bag(input) {
+        if let Some(a) = associations {
+            bail!(
+                "{}: an association file pairs the images of a sequence folder; a bag's \
+                 streams are paired by time (drop --associations {})",
+                input.display(),
+                a.display()
+            );
+        }
         if require_thermal && bag.topics.thermal.is_none() {
             bail!(
                 "{}: the thermal mask needs the thermal stream: name its topic with \
@@ -141,7 +151,10 @@ pub fn open_source(
         require_thermal,
         max_time_diff,
     };
-    let sequence = Sequence::open(input, &options)
-        .with_context(|| format!("opening sequence {}", input.display()))?;
+    let sequence = match associations {
+        Some(a) => Sequence::open_associated(input, a, &options),
+        None => Sequence::open(input, &options),
+    }
+    .with_context(|| format!("opening sequence {}", input.display()))?;
     Ok(Box::new(sequence))
 }

@@ -134,17 +134,115 @@ pub fn associate_unique(a: &[f64], b: &[f64], max_diff: f64) -> Vec<(usize, usiz
     pairs
 }
 
+/// Read an association file as the TUM benchmark's `associate.py rgb.txt depth.txt` writes it:
+/// `t_rgb rgb/x.png t_depth depth/y.png` per line (`#` comments), paths relative to `root`.
+/// Returns (colour, depth) entries sorted by the depth time.
+pub fn read_associations(path: &Path, root: &Path) -> Result<Vec<(ListEntry, ListEntry)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| CoreError::io(path, e))?;
+    let mut pairs = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let bad = |message: String| CoreError::Parse {
+            path: path.to_path_buf(),
+            line: i + 1,
+            message,
+        };
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        if fields.len() != 4 {
+            return Err(bad(format!(
+                "expected `t_rgb rgb_path t_depth depth_path` (associate.py rgb.txt depth.txt), \
+                 found {} fields",
+                fields.len()
+            )));
+        }
+        let stamp = |s: &str| {
+            s.parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite())
+                .ok_or_else(|| bad(format!("`{s}` is not a timestamp")))
+        };
+        let top = |p: &str| {
+            Path::new(p)
+                .components()
+                .next()
+                .map(|c| c.as_os_str().to_owned())
+        };
+        if top(fields[1]).as_deref() == Some("depth".as_ref())
+            && top(fields[3]).as_deref() == Some("rgb".as_ref())
+        {
+            return Err(bad(format!(
+                "the colour column names `{}` and the depth column `{}`: the columns are \
+                 swapped (write the file with `associate.py rgb.txt depth.txt`)",
+                fields[1], fields[3]
+            )));
+        }
+        let rgb = ListEntry {
+            timestamp: stamp(fields[0])?,
+            path: root.join(fields[1]),
+        };
+        let depth = ListEntry {
+            timestamp: stamp(fields[2])?,
+            path: root.join(fields[3]),
+        };
+        pairs.push((rgb, depth));
+    }
+    pairs.sort_by(|a, b| a.1.timestamp.total_cmp(&b.1.timestamp));
+    Ok(pairs)
+}
+
 impl Sequence {
     /// Open a sequence folder: read the lists and the rig, associate the streams.
     pub fn open(root: &Path, options: &SequenceOptions) -> Result<Sequence> {
-        if !root.is_dir() {
-            return Err(CoreError::Sequence {
-                path: root.to_path_buf(),
-                message: "is not a sequence folder (no such directory)".into(),
-            });
-        }
+        check_folder(root)?;
         let depth = read_list(&root.join("depth.txt"), root)?;
         let rgb = read_list(&root.join("rgb.txt"), root)?;
+        let stamps = |l: &[ListEntry]| l.iter().map(|e| e.timestamp).collect::<Vec<_>>();
+        let pairs = associate_unique(&stamps(&depth), &stamps(&rgb), options.max_time_diff);
+        let mut rgb_of = vec![None; depth.len()];
+        for (d, c) in pairs {
+            rgb_of[d] = Some(c);
+        }
+        let color_depth: Vec<(Option<ListEntry>, ListEntry)> = depth
+            .into_iter()
+            .zip(rgb_of)
+            .map(|(d, c)| (c.map(|c| rgb[c].clone()), d))
+            .collect();
+        Self::assemble(root, color_depth, options, "colour")
+    }
+
+    /// Open a sequence folder whose colour and depth images are paired by an association file
+    /// ([`read_associations`]) instead of by `rgb.txt` and `depth.txt`: the pairs are taken as
+    /// the file gives them (a TUM RGB-D folder with the file ORB-SLAM2's examples read). A
+    /// thermal stream, if the folder has one, is still paired by time. The frame time is the
+    /// depth image's, as for [`Sequence::open`].
+    pub fn open_associated(
+        root: &Path,
+        associations: &Path,
+        options: &SequenceOptions,
+    ) -> Result<Sequence> {
+        check_folder(root)?;
+        let pairs = read_associations(associations, root)?;
+        if pairs.is_empty() {
+            return Err(CoreError::Sequence {
+                path: associations.to_path_buf(),
+                message: "has no `t_rgb rgb_path t_depth depth_path` line".into(),
+            });
+        }
+        let color_depth = pairs.into_iter().map(|(c, d)| (Some(c), d)).collect();
+        Self::assemble(root, color_depth, options, "listed colour")
+    }
+
+    /// The frames of depth images and their colour partners (`None`: no partner): thermal
+    /// paired by time, the rig and ground truth found.
+    fn assemble(
+        root: &Path,
+        color_depth: Vec<(Option<ListEntry>, ListEntry)>,
+        options: &SequenceOptions,
+        partner: &str,
+    ) -> Result<Sequence> {
         let thermal_list = root.join("thermal.txt");
         let thermal = if thermal_list.exists() {
             Some(read_list(&thermal_list, root)?)
@@ -162,30 +260,27 @@ impl Sequence {
         } else {
             None
         };
-        let stamps = |l: &[ListEntry]| l.iter().map(|e| e.timestamp).collect::<Vec<_>>();
-        let depth_stamps = stamps(&depth);
-        let mut rgb_of = vec![None; depth.len()];
-        for (d, c) in associate_unique(&depth_stamps, &stamps(&rgb), options.max_time_diff) {
-            rgb_of[d] = Some(c);
-        }
-        let mut thermal_of = vec![None; depth.len()];
+        let depth_stamps: Vec<f64> = color_depth.iter().map(|(_, d)| d.timestamp).collect();
+        let mut thermal_of = vec![None; color_depth.len()];
         if let Some(t) = &thermal {
-            for (d, h) in associate_unique(&depth_stamps, &stamps(t), options.max_time_diff) {
+            let thermal_stamps: Vec<f64> = t.iter().map(|e| e.timestamp).collect();
+            for (d, h) in associate_unique(&depth_stamps, &thermal_stamps, options.max_time_diff) {
                 thermal_of[d] = Some(h);
             }
         }
+        let total = color_depth.len();
         let mut frames = Vec::new();
-        for (d, entry) in depth.iter().enumerate() {
-            let Some(c) = rgb_of[d] else { continue };
-            let thermal_path = match (&thermal, thermal_of[d]) {
+        for ((color, depth), thermal_index) in color_depth.into_iter().zip(thermal_of) {
+            let Some(color) = color else { continue };
+            let thermal_path = match (&thermal, thermal_index) {
                 (None, _) => None,
                 (Some(t), Some(h)) => Some(t[h].path.clone()),
                 (Some(_), None) => continue,
             };
             frames.push(FrameFiles {
-                timestamp: entry.timestamp,
-                depth: entry.path.clone(),
-                rgb: rgb[c].path.clone(),
+                timestamp: depth.timestamp,
+                depth: depth.path,
+                rgb: color.path,
                 thermal: thermal_path,
             });
         }
@@ -193,7 +288,7 @@ impl Sequence {
             return Err(CoreError::Sequence {
                 path: root.to_path_buf(),
                 message: format!(
-                    "no depth image has a colour{} partner within {} s",
+                    "no depth image has a {partner}{} partner within {} s",
                     if thermal.is_some() {
                         " and thermal"
                     } else {
@@ -207,7 +302,7 @@ impl Sequence {
         Ok(Sequence {
             root: root.to_path_buf(),
             rig,
-            dropped: depth.len() - frames.len(),
+            dropped: total - frames.len(),
             frames,
             groundtruth,
         })
@@ -262,6 +357,16 @@ impl Sequence {
             thermal,
         })
     }
+}
+
+fn check_folder(root: &Path) -> Result<()> {
+    if !root.is_dir() {
+        return Err(CoreError::Sequence {
+            path: root.to_path_buf(),
+            message: "is not a sequence folder (no such directory)".into(),
+        });
+    }
+    Ok(())
 }
 
 fn check_size(path: &Path, got: (usize, usize), want: (usize, usize)) -> Result<()> {
@@ -472,6 +577,66 @@ mod tests {
         assert_eq!(frame.depth.data[6], 0, "65535 means no measurement");
         assert!(frame.thermal.is_some());
         assert!(seq.load(3).is_err());
+    }
+
+    #[test]
+    fn association_file_pairs_as_written() {
+        let dir = tiny_sequence();
+        std::fs::remove_file(dir.path().join("thermal.txt")).unwrap();
+        let list = dir.path().join("associations.txt");
+        // The second line pairs images 40 ms apart, beyond the 20 ms of time pairing: the
+        // file's pairs are taken as given. Lines out of depth order are sorted.
+        std::fs::write(
+            &list,
+            "# associate.py rgb.txt depth.txt\n2.04 rgb/1.png 2.0 depth/1.png\n\
+             1.005 rgb/0.png 1.0 depth/0.png\n",
+        )
+        .unwrap();
+        let seq =
+            Sequence::open_associated(dir.path(), &list, &SequenceOptions::default()).unwrap();
+        assert_eq!((seq.len(), seq.dropped), (2, 0));
+        assert_eq!(
+            seq.frames[0].timestamp, 1.0,
+            "the frame time is the depth time"
+        );
+        assert_eq!(seq.frames[1].rgb, dir.path().join("rgb/1.png"));
+        assert_eq!(seq.frames[1].depth, dir.path().join("depth/1.png"));
+        assert_eq!(seq.load(0).unwrap().depth.data[5], 1234);
+    }
+
+    #[test]
+    fn bad_association_lines_are_named() {
+        let dir = tiny_sequence();
+        let list = dir.path().join("a.txt");
+        let open = |text: &str| {
+            std::fs::write(&list, text).unwrap();
+            Sequence::open_associated(dir.path(), &list, &SequenceOptions::default())
+                .unwrap_err()
+                .to_string()
+        };
+        let name = list.display().to_string();
+        let e = open("1.0 rgb/0.png\n");
+        assert_eq!(
+            e,
+            format!(
+                "{name}:1: expected `t_rgb rgb_path t_depth depth_path` (associate.py rgb.txt \
+                 depth.txt), found 2 fields"
+            )
+        );
+        let e = open("#\n1.0 rgb/0.png x depth/0.png\n");
+        assert_eq!(e, format!("{name}:2: `x` is not a timestamp"));
+        let e = open("1.0 depth/0.png 1.0 rgb/0.png\n");
+        assert!(
+            e.starts_with(&format!("{name}:1:")) && e.contains("swapped"),
+            "{e}"
+        );
+        let e = open("# nothing\n");
+        assert!(e.starts_with(&name) && e.contains("no `t_rgb"), "{e}");
+        let missing = dir.path().join("none.txt");
+        let e = Sequence::open_associated(dir.path(), &missing, &SequenceOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(&missing.display().to_string()), "{e}");
     }
 
     #[test]
