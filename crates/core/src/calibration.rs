@@ -186,10 +186,8 @@ pub fn nearest_rotation(m: &Matrix3<f64>) -> Option<Rotation3<f64>> {
     let svd = m.svd(true, true);
     let (u, v_t) = (svd.u?, svd.v_t?);
     let mut r = u * v_t;
-    if r.determinant() < 0.0 {
-        return None;
-    }
-    if (r - m).norm() > 0.05 {
+    // Written so that NaN fails: the SVD of a matrix of huge entries can overflow.
+    if !(r.iter().all(|x| x.is_finite()) && r.determinant() > 0.0 && (r - m).norm() <= 0.05) {
         return None;
     }
     r = r.map(|x| if x.abs() < 1e-300 { 0.0 } else { x });

@@ -253,6 +253,10 @@ mod tests {
         assert_eq!(e.to_string(), "poses.txt:1: `x` is not a number");
         let e = parse_kitti_poses("2 0 0 0 0 1 0 0 0 0 1 0\n", p).unwrap_err();
         assert!(e.to_string().contains("not a rotation"), "{e}");
+        // Entries whose SVD overflows are not a rotation either.
+        let huge = "1e308 -1e308 1e308 0 1e308 1e308 -1e308 0 1e308 1e308 1e308 0\n";
+        let e = parse_kitti_poses(huge, p).unwrap_err();
+        assert!(e.to_string().contains("not a rotation"), "{e}");
         let e = parse_kitti_poses("1 0 0 0 0 1 0 nan 0 0 1 0\n", p).unwrap_err();
         assert!(e.to_string().contains("not finite"), "{e}");
         let e = parse_times("0.1\nsoon\n", Path::new("times.txt")).unwrap_err();

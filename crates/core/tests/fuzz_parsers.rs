@@ -9,11 +9,13 @@ mod mutate;
 
 use mutate::{guarded, peak_rss, Mutator, RSS_BOUND};
 use rdh_core::calibration::{Rig, ThermalEncoding};
+use rdh_core::euroc::parse_euroc;
 use rdh_core::fs_yaml::Reader;
 use rdh_core::image::Image;
+use rdh_core::kitti::{parse_kitti_poses, parse_times};
 use rdh_core::sequence::{
-    read_depth_png, read_gray_png, read_list, read_rgb, read_thermal, write_depth_png,
-    write_gray_png, write_rgb_png, Sequence, SequenceOptions,
+    read_associations, read_depth_png, read_gray_png, read_list, read_rgb, read_thermal,
+    write_depth_png, write_gray_png, write_rgb_png, Sequence, SequenceOptions,
 };
 use rdh_core::tum::parse_tum;
 use std::path::{Path, PathBuf};
@@ -181,6 +183,121 @@ fn tum_parser_survives_mutated_and_random_trajectories() {
                 "{name}: a parsed pose is not finite"
             ),
             Err(e) => names_file(&e, path, &name),
+        }
+    }
+}
+
+/// Every pose of a parsed trajectory is finite.
+fn all_finite(t: &rdh_core::Trajectory) -> bool {
+    t.poses.iter().all(|p| {
+        p.timestamp.is_finite()
+            && p.world_from_cam
+                .translation
+                .vector
+                .iter()
+                .all(|v| v.is_finite())
+            && p.world_from_cam
+                .rotation
+                .coords
+                .iter()
+                .all(|v| v.is_finite())
+    })
+}
+
+#[test]
+fn kitti_and_euroc_parsers_survive_mutated_and_random_trajectories() {
+    let kitti = "9.999978e-01 5.272628e-04 -2.066935e-03 -4.690294e-02 -5.296506e-04 \
+                 9.999992e-01 -1.154865e-03 -2.839928e-02 2.066324e-03 1.155958e-03 9.999971e-01 \
+                 8.586941e-01\n\
+                 1 0 0 0.5 0 1 0 0.25 0 0 1 2\n\
+                 0.9362933637250525 0.19866933072881054 -0.28962947721561916 -0.002504213 \
+                 -0.18979606112992192 0.980066577854671 0.05871080098074323 -1.292184773 \
+                 0.29552020611794605 0.0000000006253907981756957 0.955336489125606 0.995609378\n";
+    let euroc = "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],\
+                 q_RS_y [],q_RS_z []\n\
+                 1403636580838555648,4.688319,-1.786938,0.783338,0.534108,-0.153029,-0.827383,\
+                 -0.082152,-0.027876,0.033207,0.800006\n\
+                 1305031102175818000, -0.0025, -1.2922, 0.9956, -0.9838, 0.0149, 0.1487, 0.0987\n";
+    let times = "0.000000e+00\n1.036000e-01\n2.072000e-01\n";
+    let mut m = Mutator::new(0xC5_0000_0E0C);
+    for case in 0..TEXT_CASES {
+        let (which, seed, path) = match case % 3 {
+            0 => ("KITTI", kitti, Path::new("fuzz/poses.txt")),
+            1 => ("EuRoC", euroc, Path::new("fuzz/data.csv")),
+            _ => ("times", times, Path::new("fuzz/times.txt")),
+        };
+        let text = if case % 10 == 9 {
+            String::from_utf8_lossy(&m.random_bytes(300)).into_owned()
+        } else {
+            m.mutate_str(seed)
+        };
+        let name = format!("{which} case {case}");
+        let input = text.clone();
+        let result = guarded(&name, Some(text.as_bytes()), move || match which {
+            "KITTI" => parse_kitti_poses(&input, path)
+                .map(|poses| {
+                    rdh_core::Trajectory::new(
+                        poses
+                            .into_iter()
+                            .map(|world_from_cam| rdh_core::StampedPose {
+                                timestamp: 0.0,
+                                world_from_cam,
+                            })
+                            .collect(),
+                    )
+                })
+                .map_err(|e| e.to_string()),
+            "EuRoC" => parse_euroc(&input, path).map_err(|e| e.to_string()),
+            _ => parse_times(&input, path)
+                .map(|t| {
+                    rdh_core::Trajectory::new(
+                        t.into_iter()
+                            .map(|timestamp| rdh_core::StampedPose {
+                                timestamp,
+                                world_from_cam: rdh_core::Pose::identity(),
+                            })
+                            .collect(),
+                    )
+                })
+                .map_err(|e| e.to_string()),
+        });
+        match result {
+            Ok(t) => assert!(all_finite(&t), "{name}: a parsed pose is not finite"),
+            Err(e) => names_file(&e, path, &name),
+        }
+    }
+}
+
+#[test]
+fn association_file_reader_survives_mutated_and_random_lists() {
+    let seed = "# associate.py rgb.txt depth.txt\n\
+                1305031102.175304 rgb/1305031102.175304.png 1305031102.160407 \
+                depth/1305031102.160407.png\n\
+                1305031102.211214 rgb/1305031102.211214.png 1305031102.194330 \
+                depth/1305031102.194330.png\n";
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("associations.txt");
+    let mut m = Mutator::new(0xA550C);
+    for case in 0..LIST_CASES {
+        let bytes = if case % 10 == 9 {
+            m.random_bytes(300)
+        } else {
+            m.mutate_text(seed)
+        };
+        std::fs::write(&path, &bytes).unwrap();
+        let name = format!("association case {case}");
+        let (p, root) = (path.clone(), dir.path().to_path_buf());
+        let result = guarded(&name, Some(&bytes), move || {
+            read_associations(&p, &root).map_err(|e| e.to_string())
+        });
+        match result {
+            Ok(pairs) => assert!(
+                pairs
+                    .windows(2)
+                    .all(|w| w[0].1.timestamp <= w[1].1.timestamp),
+                "{name}: pairs out of depth order"
+            ),
+            Err(e) => names_file(&e, &path, &name),
         }
     }
 }
