@@ -250,3 +250,127 @@ fn tum_presets_hold_the_published_intrinsics() {
         assert!(rig.thermal.is_none(), "{name}");
     }
 }
+
+fn orbslam_fixture(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/orbslam")
+        .join(name)
+}
+
+/// Run `rdhslam settings import` and return its (stdout, stderr).
+fn import(args: &[&str]) -> (String, String) {
+    let out = rdhslam(&[&["settings", "import"][..], args].concat());
+    (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// ORB-SLAM2's TUM1.yaml and the same camera in ORB-SLAM3's format 1.0, both written by PyYAML
+/// (`tests/fixtures/orbslam/make_orbslam_settings.py`), give the fr1 preset and ORB-SLAM's
+/// values in rdhslam's settings; the keys without an rdhslam setting are listed.
+#[test]
+fn orb_slam_settings_files_are_imported() {
+    use rdhslam::pipeline::settings::RunSettings;
+    let dir = tempfile::tempdir().unwrap();
+    let preset =
+        Rig::read(&Path::new(env!("CARGO_MANIFEST_DIR")).join("config/tum_fr1.yaml")).unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+
+    let orbslam2 = orbslam_fixture("orbslam2_tum1.yaml");
+    let out2 = dir.path().join("orbslam2");
+    // ORB-SLAM2's files have no image size: it must be given.
+    let refused = Command::new(BIN)
+        .args(["settings", "import", &s(&orbslam2), &s(&out2)])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let e = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        e.contains("orbslam2_tum1.yaml") && e.contains("Camera.width") && e.contains("--size"),
+        "{e}"
+    );
+    let (said, warned) = import(&[&s(&orbslam2), &s(&out2), "--size", "640x480"]);
+    assert_eq!(Rig::read(&out2.join("calibration.yaml")).unwrap(), preset);
+    let settings = RunSettings::read(&out2.join("settings.yaml")).unwrap();
+    let mut want = RunSettings {
+        bf: 40.0,
+        ..RunSettings::default()
+    };
+    assert_eq!(settings, want);
+    assert!(warned.contains("10 keys not converted"), "{warned}");
+    for key in ["Viewer.KeyFrameSize", "Viewer.ViewpointF"] {
+        assert!(warned.contains(key), "{warned}");
+    }
+    assert!(said.contains("Camera.RGB: not needed"), "{said}");
+    let text = std::fs::read_to_string(out2.join("settings.yaml")).unwrap();
+    assert!(text.contains("# Not converted (no rdhslam setting): Viewer.KeyFrameSize"));
+
+    // ORB-SLAM3 format 1.0: other key names, the baseline in metres.
+    let orbslam3 = orbslam_fixture("orbslam3_v1.yaml");
+    let out3 = dir.path().join("orbslam3");
+    let (said, warned) = import(&[&s(&orbslam3), &s(&out3)]);
+    assert_eq!(Rig::read(&out3.join("calibration.yaml")).unwrap(), preset);
+    let settings = RunSettings::read(&out3.join("settings.yaml")).unwrap();
+    want.bf = settings.bf;
+    want.orb.n_features = 1500;
+    assert_eq!(settings, want);
+    // The file writes bf with six decimals.
+    assert!(
+        (settings.bf - 0.07732 * 517.306408).abs() < 1e-6,
+        "{}",
+        settings.bf
+    );
+    assert!(
+        warned.contains("2 keys not converted")
+            && warned.contains("Viewer.KeyFrameSize")
+            && warned.contains("System.thFarPoints"),
+        "{warned}"
+    );
+    for key in ["File.version", "Camera.type", "Camera.RGB"] {
+        assert!(said.contains(&format!("{key}: not needed")), "{said}");
+    }
+
+    // Existing files stay unless --force; bad values are named with the file.
+    let again = Command::new(BIN)
+        .args(["settings", "import", &s(&orbslam3), &s(&out3)])
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    import(&[&s(&orbslam3), &s(&out3), "--force", "-q"]);
+    let text = std::fs::read_to_string(&orbslam3).unwrap();
+    for (from, to, want) in [
+        (
+            "ORBextractor.nFeatures: 1500",
+            "ORBextractor.nFeatures: 12.5",
+            "key `ORBextractor.nFeatures`: expected a whole number",
+        ),
+        (
+            "Camera.type: PinHole",
+            "Camera.type: KannalaBrandt8",
+            "only pinhole cameras",
+        ),
+        (
+            "RGBD.DepthMapFactor: 5000.0\n",
+            "",
+            "missing key `DepthMapFactor`",
+        ),
+        (
+            "Camera1.fx: 517.306408",
+            "Camera1.fx: -5",
+            "key `Camera1.fx`: must be > 0",
+        ),
+    ] {
+        let bad = dir.path().join("bad.yaml");
+        assert!(text.contains(from), "{from}");
+        std::fs::write(&bad, text.replace(from, to)).unwrap();
+        let out = Command::new(BIN)
+            .args(["settings", "import", &s(&bad), &s(&dir.path().join("bad"))])
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains("bad.yaml") && e.contains(want), "{want}: {e}");
+    }
+}

@@ -12,6 +12,7 @@ pub mod mask_thermal;
 pub mod progress;
 pub mod register;
 pub mod run;
+pub mod settings;
 pub mod signals;
 pub mod synth;
 pub mod transform;
@@ -87,6 +88,9 @@ pub enum Command {
     /// Place-recognition vocabularies (DBoW2 text format, as ORB-SLAM2's ORBvoc.txt): train
     /// one from images, or describe one.
     Vocab(vocab::VocabArgs),
+    /// Settings files: convert an ORB-SLAM2 / ORB-SLAM3 RGB-D settings file into rdhslam's
+    /// calibration and settings files (`settings import`).
+    Settings(settings::SettingsArgs),
 }
 
 /// OpenCV's own variable for the size of its thread pool (the ORB levels run on that pool).
@@ -131,5 +135,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(args) => bench::run(&args, cli.quiet),
         Command::BenchLength(args) => bench_length::bench_length(&args),
         Command::Vocab(args) => vocab::run(&args, cli.quiet),
+        Command::Settings(args) => settings::run(&args, cli.quiet),
     }
 }
