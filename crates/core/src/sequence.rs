@@ -6,7 +6,8 @@
 //! `groundtruth.txt` (TUM). The depth stream is the reference: each depth image is paired with
 //! the nearest colour (and thermal) image within a maximum time difference, each image used at
 //! most once (the pairing of the TUM benchmark's `associate.py`). Depth frames without a partner
-//! are dropped and counted.
+//! are dropped and counted. [`Sequence::open_associated`] takes the colour-depth pairs from an
+//! `associate.py` output file instead, as ORB-SLAM2's RGB-D examples do for TUM RGB-D folders.
 //!
 //! Images: depth is a 16-bit grey PNG in `depth_factor` units (0 = no measurement; 65535, which
 //! 7-Scenes uses for "no measurement", is read as 0); colour any 8-bit PNG/JPEG (converted to RGB);
