@@ -12,6 +12,7 @@ pub mod mask_thermal;
 pub mod progress;
 pub mod register;
 pub mod run;
+pub mod settings;
 pub mod signals;
 pub mod synth;
 pub mod transform;
@@ -21,7 +22,8 @@ use clap::{Parser, Subcommand};
 
 /// rdhslam: visual SLAM for indoor scenes with moving people (RGB-D + thermal).
 ///
-/// Trajectories are TUM files (`timestamp tx ty tz qx qy qz qw`, camera-to-world, metres).
+/// Trajectories are TUM files (`timestamp tx ty tz qx qy qz qw`, camera-to-world, metres);
+/// `run --trajectory-format` and `transform` also write KITTI and EuRoC files.
 /// Every output is written to a temporary name and renamed, so an interrupted run never leaves
 /// a half-written file.
 #[derive(Debug, Parser)]
@@ -45,7 +47,8 @@ pub enum Command {
     /// Evaluate trajectories: ATE and RPE against ground truth (evo's definitions), and the
     /// difference between two estimates of the same sequence (e.g. rdhslam vs plain ORB-SLAM2).
     Eval(eval::EvalArgs),
-    /// Move every pose of a trajectory by one rigid transform of the world frame.
+    /// Move every pose of a trajectory by one rigid transform of the world frame, and convert
+    /// it between the TUM, KITTI and EuRoC formats.
     Transform(transform::TransformArgs),
     /// Render a synthetic RDH sequence (RGB, depth, thermal with exact ground truth: poses,
     /// person masks and geometry, registered renders) or a calibration set of the heated
@@ -85,6 +88,9 @@ pub enum Command {
     /// Place-recognition vocabularies (DBoW2 text format, as ORB-SLAM2's ORBvoc.txt): train
     /// one from images, or describe one.
     Vocab(vocab::VocabArgs),
+    /// Settings files: convert an ORB-SLAM2 / ORB-SLAM3 RGB-D settings file into rdhslam's
+    /// calibration and settings files (`settings import`).
+    Settings(settings::SettingsArgs),
 }
 
 /// OpenCV's own variable for the size of its thread pool (the ORB levels run on that pool).
@@ -129,5 +135,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(args) => bench::run(&args, cli.quiet),
         Command::BenchLength(args) => bench_length::bench_length(&args),
         Command::Vocab(args) => vocab::run(&args, cli.quiet),
+        Command::Settings(args) => settings::run(&args, cli.quiet),
     }
 }
