@@ -93,6 +93,31 @@ pub struct RunConfig {
     pub stop: Option<Arc<StopSignal>>,
 }
 
+impl RunConfig {
+    /// What `rdhslam run SEQUENCE OUT` does by default: the input's own calibration, the
+    /// built-in settings, the thermal mask, local mapping in its own thread, no dense map, no
+    /// map file, damaged frames skipped.
+    pub fn new(sequence: impl Into<PathBuf>) -> RunConfig {
+        RunConfig {
+            sequence: sequence.into(),
+            bag: BagInput::default(),
+            calibration: None,
+            associations: None,
+            trajectory_format: TrajectoryFormat::Tum,
+            settings: RunSettings::default(),
+            mask: MaskSource::Thermal,
+            deterministic: false,
+            max_frames: None,
+            preload: false,
+            dense: None,
+            map_files: map_files::MapFiles::default(),
+            feature_strip: 0,
+            on_bad_frame: BadFramePolicy::Skip,
+            stop: None,
+        }
+    }
+}
+
 /// What a run does with a frame whose files cannot be read or decoded (or whose registration
 /// or mask fails).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -245,37 +270,15 @@ struct SlamInput {
 
 /// Run the pipeline; `observer` hears of each frame handled and each frame skipped.
 pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutput> {
-    let Inputs {
-        calibration,
-        rig,
-        source,
-    } = open_inputs(config)?;
+    let mut preparer = FramePreparer::open(config)?;
     config.map_files.check(config.dense.is_some())?;
-    let total = config
-        .max_frames
-        .map_or(source.len(), |n| n.min(source.len()));
-    let bag = source.bag_report().cloned();
-    let mut preparer = Preparer::new(config, source, &rig, &calibration)?;
+    let total = preparer.len();
+    let bag = preparer.bag_report().cloned();
+    let rig = *preparer.rig();
+    let calibration = preparer.calibration().to_path_buf();
     let camera = pinhole(&rig);
     let (width, height) = (rig.depth.width, rig.depth.height);
-    let slam_settings = config
-        .settings
-        .slam_settings(camera, width, height, config.deterministic);
-    let mut slam = SlamSystem::new(&slam_settings)?;
-    let vocabulary_file = &config.settings.vocabulary;
-    let vocabulary = Vocabulary::load(vocabulary_file).with_context(|| {
-        format!(
-            "settings key Vocabulary.file: cannot load the vocabulary {}",
-            vocabulary_file.display()
-        )
-    })?;
-    slam.set_vocabulary(&vocabulary)?;
-    slam.configure_loop_closing(&LoopClosingSettings {
-        enabled: config.settings.loop_closing,
-        global_bundle_adjustment: config.settings.global_bundle_adjustment,
-        ..LoopClosingSettings::default()
-    })?;
-    config.map_files.load_into(&mut slam)?;
+    let mut slam = new_slam_system(config, &rig)?;
     let mut dense_worker = match &config.dense {
         Some(settings) => Some(DenseWorker::spawn(
             DenseMapper::new(settings.clone(), camera, width, height)?,
@@ -303,14 +306,14 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
             PREFETCH
         };
         let (sender, receiver) =
-            std::sync::mpsc::sync_channel::<Result<Prepared, FrameFailure>>(capacity);
+            std::sync::mpsc::sync_channel::<Result<PreparedFrame, FrameFailure>>(capacity);
         let reader = scope.spawn(move || {
             for index in 0..total {
                 if stop_requested() {
                     break;
                 }
                 let prepared = preparer.prepare(index).map_err(|error| FrameFailure {
-                    name: preparer.source.frame_name(index),
+                    name: preparer.frame_name(index),
                     error,
                 });
                 let stop_here = prepared.is_err() && config.on_bad_frame == BadFramePolicy::Stop;
@@ -368,13 +371,8 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
                 Err(_) => bail!("internal: the frame reader stopped early"),
             };
             bad_in_a_row = 0;
-            let stats = slam
-                .track(
-                    &frame.input.gray,
-                    &frame.input.depth,
-                    Some(&frame.input.mask),
-                    frame.timestamp,
-                )
+            let stats = frame
+                .track(&mut slam)
                 .with_context(|| format!("tracking frame {index}"))?;
             if let (true, Some(undistorter)) =
                 (strip_at.contains(&index), strip_undistorter.as_ref())
@@ -511,12 +509,144 @@ fn pinhole(rig: &Rig) -> Pinhole {
 const PREFETCH: usize = 3;
 
 /// One frame made ready for tracking.
-struct Prepared {
+/// One frame as the tracker takes it: registered, masked and undistorted.
+pub struct PreparedFrame {
     timestamp: f64,
     rdh: rdh_core::RdhFrame,
     person: Option<Vec<u8>>,
     input: SlamInput,
     times: PipelineTimes,
+}
+
+impl PreparedFrame {
+    /// The depth image's timestamp, seconds.
+    pub fn timestamp(&self) -> f64 {
+        self.timestamp
+    }
+
+    /// The RDH frame: colour, depth and thermal in the depth camera's frame (before
+    /// undistortion).
+    pub fn rdh(&self) -> &rdh_core::RdhFrame {
+        &self.rdh
+    }
+
+    /// Per depth pixel 255 person, 128 unknown, 0 static, when the run has a mask.
+    pub fn person_mask(&self) -> Option<&[u8]> {
+        self.person.as_deref()
+    }
+
+    /// Pixels marked as people.
+    pub fn person_pixels(&self) -> usize {
+        self.input.person_pixels
+    }
+
+    /// How long reading, registration, masking and undistortion took.
+    pub fn times(&self) -> PipelineTimes {
+        self.times
+    }
+
+    /// Track this frame (the undistorted grey image, depth in metres and the feature mask).
+    pub fn track(&self, slam: &mut SlamSystem) -> Result<FrameStats, crate::slam::SlamError> {
+        slam.track(
+            &self.input.gray,
+            &self.input.depth,
+            Some(&self.input.mask),
+            self.timestamp,
+        )
+    }
+}
+
+/// The frames of a run's input (a sequence folder or a bag) turned into tracker input exactly
+/// as [`run`] does: read, registered into the depth frame, masked, undistorted.
+pub struct FramePreparer<'a> {
+    preparer: Preparer<'a>,
+    rig: Rig,
+    calibration: PathBuf,
+    len: usize,
+}
+
+impl<'a> FramePreparer<'a> {
+    /// Open `config`'s input and rig (errors name the file).
+    pub fn open(config: &'a RunConfig) -> Result<Self> {
+        let Inputs {
+            calibration,
+            rig,
+            source,
+        } = open_inputs(config)?;
+        let len = config
+            .max_frames
+            .map_or(source.len(), |n| n.min(source.len()));
+        let preparer = Preparer::new(config, source, &rig, &calibration)?;
+        Ok(FramePreparer {
+            preparer,
+            rig,
+            calibration,
+            len,
+        })
+    }
+
+    /// Frames to run (the input's, at most `max_frames`).
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// No frames.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// The rig's calibration file.
+    pub fn calibration(&self) -> &Path {
+        &self.calibration
+    }
+
+    /// How a bag's messages were paired into frames (bags only).
+    pub fn bag_report(&self) -> Option<&rdh_bag::PairingReport> {
+        self.preparer.source.bag_report()
+    }
+
+    /// The file name (without extension) of frame `index`, when the input has one.
+    pub fn frame_name(&self, index: usize) -> Option<String> {
+        self.preparer.source.frame_name(index)
+    }
+
+    /// Prepare frame `index`.
+    pub fn prepare(&mut self, index: usize) -> Result<PreparedFrame> {
+        self.preparer.prepare(index)
+    }
+}
+
+/// The SLAM system as [`run`] sets it up for `config` and `rig`: settings for the undistorted
+/// depth camera, the vocabulary, loop closing, and the map file to start from.
+pub fn new_slam_system(config: &RunConfig, rig: &Rig) -> Result<SlamSystem> {
+    let camera = pinhole(rig);
+    let slam_settings = config.settings.slam_settings(
+        camera,
+        rig.depth.width,
+        rig.depth.height,
+        config.deterministic,
+    );
+    let mut slam = SlamSystem::new(&slam_settings)?;
+    let vocabulary_file = &config.settings.vocabulary;
+    let vocabulary = Vocabulary::load(vocabulary_file).with_context(|| {
+        format!(
+            "settings key Vocabulary.file: cannot load the vocabulary {}",
+            vocabulary_file.display()
+        )
+    })?;
+    slam.set_vocabulary(&vocabulary)?;
+    slam.configure_loop_closing(&LoopClosingSettings {
+        enabled: config.settings.loop_closing,
+        global_bundle_adjustment: config.settings.global_bundle_adjustment,
+        ..LoopClosingSettings::default()
+    })?;
+    config.map_files.load_into(&mut slam)?;
+    Ok(slam)
 }
 
 /// Everything that turns a raw frame into SLAM input: reading, registration, mask, resampling.
@@ -566,7 +696,7 @@ impl<'a> Preparer<'a> {
         })
     }
 
-    fn prepare(&mut self, index: usize) -> Result<Prepared> {
+    fn prepare(&mut self, index: usize) -> Result<PreparedFrame> {
         let mut times = PipelineTimes::default();
         let t = std::time::Instant::now();
         let raw = self.source.load(index)?;
@@ -596,7 +726,7 @@ impl<'a> Preparer<'a> {
             &self.undistorter,
         )?;
         times.ms_undistort = ms(t);
-        Ok(Prepared {
+        Ok(PreparedFrame {
             timestamp: raw.timestamp,
             rdh,
             person,
