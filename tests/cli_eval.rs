@@ -2,6 +2,8 @@
 //! conversions) through the real binary.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -175,21 +177,8 @@ fn bad_input_fails_with_a_message_naming_it() {
 }
 
 fn largest_differences(a: &Path, b: &Path) -> (f64, f64) {
-    use rdhslam::core::pose::rotation_angle_between;
     use rdhslam::core::tum::read_tum;
-    let (a, b) = (read_tum(a).unwrap(), read_tum(b).unwrap());
-    assert_eq!(a.timestamps(), b.timestamps());
-    a.poses
-        .iter()
-        .zip(&b.poses)
-        .fold((0.0f64, 0.0f64), |(dt, dr), (p, q)| {
-            let t =
-                (p.world_from_cam.translation.vector - q.world_from_cam.translation.vector).norm();
-            (
-                dt.max(t),
-                dr.max(rotation_angle_between(&p.world_from_cam, &q.world_from_cam)),
-            )
-        })
+    common::largest_pose_differences(&read_tum(a).unwrap(), &read_tum(b).unwrap())
 }
 
 /// TUM -> KITTI -> EuRoC -> TUM gives the poses and times back; formats are told from the

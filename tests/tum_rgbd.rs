@@ -5,13 +5,12 @@
 
 mod common;
 
-use common::{rdhslam, run_json, synth, BIN};
+use common::{largest_pose_differences, rdhslam, run_json, synth, BIN};
 use rdhslam::core::euroc::read_euroc;
 use rdhslam::core::kitti::{read_kitti, KittiTimes};
-use rdhslam::core::pose::rotation_angle_between;
 use rdhslam::core::sequence::{read_depth_png, write_depth_png};
 use rdhslam::core::tum::read_tum;
-use rdhslam::core::{Distortion, Pose, Rig, Trajectory};
+use rdhslam::core::{Distortion, Pose, Rig};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
@@ -105,21 +104,6 @@ fn write_layouts(seq: &Path, plain: &Path, tum: &Path) -> std::path::PathBuf {
     calibration
 }
 
-/// Largest translation [m] and rotation [rad] difference of two trajectories with the same
-/// timestamps.
-fn largest_differences(a: &Trajectory, b: &Trajectory) -> (f64, f64) {
-    assert_eq!(a.timestamps(), b.timestamps());
-    a.poses
-        .iter()
-        .zip(&b.poses)
-        .fold((0.0f64, 0.0f64), |(dt, dr), (p, q)| {
-            let t =
-                (p.world_from_cam.translation.vector - q.world_from_cam.translation.vector).norm();
-            let r = rotation_angle_between(&p.world_from_cam, &q.world_from_cam);
-            (dt.max(t), dr.max(r))
-        })
-}
-
 #[test]
 fn tum_layout_with_associations_gives_the_plain_layouts_trajectory() {
     let dir = tempfile::tempdir().unwrap();
@@ -178,7 +162,7 @@ fn tum_layout_with_associations_gives_the_plain_layouts_trajectory() {
         let b = read_tum(&out_tum.join(name)).unwrap();
         let identical = std::fs::read(out_plain.join(name)).unwrap()
             == std::fs::read(out_tum.join(name)).unwrap();
-        let (dt, dr) = largest_differences(&a, &b);
+        let (dt, dr) = largest_pose_differences(&a, &b);
         println!(
             "{name}: {} poses, byte-identical: {identical}, largest difference {dt:.3e} m, \
              {dr:.3e} rad",
@@ -209,13 +193,13 @@ fn tum_layout_with_associations_gives_the_plain_layouts_trajectory() {
             KittiTimes::File(&times),
         )
         .unwrap();
-        let (dt, dr) = largest_differences(&tum_file, &kitti);
+        let (dt, dr) = largest_pose_differences(&tum_file, &kitti);
         assert!(dt < 1e-15 && dr < 1e-15, "{name} KITTI: {dt} m, {dr} rad");
     }
     for name in ["CameraTrajectory", "KeyFrameTrajectory"] {
         let tum_file = read_tum(&out_tum.join(format!("{name}.txt"))).unwrap();
         let euroc = read_euroc(&out_tum.join(format!("{name}.euroc.csv"))).unwrap();
-        let (dt, dr) = largest_differences(&tum_file, &euroc);
+        let (dt, dr) = largest_pose_differences(&tum_file, &euroc);
         assert!(dt < 1e-15 && dr < 1e-15, "{name} EuRoC: {dt} m, {dr} rad");
     }
     assert!(!out_tum.join("CameraTrajectory.kitti.txt").exists());

@@ -466,18 +466,24 @@ struct Inputs {
     source: Box<dyn FrameSource>,
 }
 
-fn open_inputs(config: &RunConfig) -> Result<Inputs> {
-    let calibration = source::calibration_of(&config.sequence, config.calibration.as_deref())?;
-    let rig = Rig::read(&calibration)
-        .with_context(|| format!("reading the rig calibration {}", calibration.display()))?;
-    let needs_thermal = config.mask == MaskSource::Thermal;
-    if needs_thermal && rig.thermal.is_none() {
+/// A thermal mask needs a thermal camera.
+fn check_thermal(config: &RunConfig, rig: &Rig, calibration: &Path) -> Result<()> {
+    if config.mask == MaskSource::Thermal && rig.thermal.is_none() {
         bail!(
             "{}: the rig has no thermal camera, so there is no thermal mask; run with \
              --no-thermal-mask",
             calibration.display()
         );
     }
+    Ok(())
+}
+
+fn open_inputs(config: &RunConfig) -> Result<Inputs> {
+    let calibration = source::calibration_of(&config.sequence, config.calibration.as_deref())?;
+    let rig = Rig::read(&calibration)
+        .with_context(|| format!("reading the rig calibration {}", calibration.display()))?;
+    let needs_thermal = config.mask == MaskSource::Thermal;
+    check_thermal(config, &rig, &calibration)?;
     let source = source::open_source(
         &config.sequence,
         &rig,
@@ -573,6 +579,18 @@ impl<'a> FramePreparer<'a> {
             rig,
             source,
         } = open_inputs(config)?;
+        Self::from_source(config, source, rig, calibration)
+    }
+
+    /// Prepare the frames of any [`FrameSource`] (a camera driver, another file layout) with
+    /// `rig`, as `config` says; `calibration` names the rig's file in errors.
+    pub fn from_source(
+        config: &'a RunConfig,
+        source: Box<dyn FrameSource>,
+        rig: Rig,
+        calibration: PathBuf,
+    ) -> Result<Self> {
+        check_thermal(config, &rig, &calibration)?;
         let len = config
             .max_frames
             .map_or(source.len(), |n| n.min(source.len()));

@@ -170,6 +170,25 @@ fn copy_tree(from: &std::path::Path, to: &std::path::Path) {
     }
 }
 
+/// Largest translation [m] and rotation [rad] difference of two trajectories with the same
+/// timestamps.
+pub fn largest_pose_differences(
+    a: &rdhslam::core::Trajectory,
+    b: &rdhslam::core::Trajectory,
+) -> (f64, f64) {
+    use rdhslam::core::pose::rotation_angle_between;
+    assert_eq!(a.timestamps(), b.timestamps());
+    a.poses
+        .iter()
+        .zip(&b.poses)
+        .fold((0.0f64, 0.0f64), |(dt, dr), (p, q)| {
+            let t =
+                (p.world_from_cam.translation.vector - q.world_from_cam.translation.vector).norm();
+            let r = rotation_angle_between(&p.world_from_cam, &q.world_from_cam);
+            (dt.max(t), dr.max(r))
+        })
+}
+
 /// The run.json a run wrote into `out`.
 pub fn run_json(out: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()

@@ -12,6 +12,7 @@
 use crate::atomic::write_atomic;
 use crate::error::{CoreError, Result};
 use crate::pose::{pose_from_tum, StampedPose, Trajectory};
+use crate::text_lines::{data_lines, parse_error};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -50,16 +51,8 @@ pub fn ns_to_seconds(ns: i128) -> f64 {
 /// Parse the text of a EuRoC CSV trajectory; `path` only names the source in errors.
 pub fn parse_euroc(text: &str, path: &Path) -> Result<Trajectory> {
     let mut poses = Vec::new();
-    for (index, raw) in text.lines().enumerate() {
-        let line = raw.trim().trim_start_matches('\u{feff}');
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let bad = |message: String| CoreError::Parse {
-            path: path.to_path_buf(),
-            line: index + 1,
-            message,
-        };
+    for (number, line) in data_lines(text) {
+        let bad = |message: String| parse_error(path, number, message);
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         if fields.len() < 8 {
             let hint = if fields.len() == 1 && line.split_whitespace().count() > 1 {

@@ -13,6 +13,7 @@ use crate::atomic::write_atomic;
 use crate::calibration::nearest_rotation;
 use crate::error::{CoreError, Result};
 use crate::pose::{Pose, StampedPose, Trajectory};
+use crate::text_lines::{data_lines, parse_error};
 use nalgebra::{Matrix3, Translation3, UnitQuaternion};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -27,22 +28,12 @@ pub enum KittiTimes<'a> {
 }
 
 /// Numbered data lines of a text: blank lines and `#` comments skipped, 1-based line numbers.
-fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
-    text.lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
-}
 
 /// Parse the text of a KITTI pose file; `path` only names the source in errors.
 pub fn parse_kitti_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
     let mut poses = Vec::new();
     for (line, content) in data_lines(text) {
-        let bad = |message: String| CoreError::Parse {
-            path: path.to_path_buf(),
-            line,
-            message,
-        };
+        let bad = |message: String| parse_error(path, line, message);
         let values: Vec<f64> = content
             .split_whitespace()
             .map(|s| {
@@ -79,10 +70,8 @@ pub fn parse_times(text: &str, path: &Path) -> Result<Vec<f64>> {
                 .parse::<f64>()
                 .ok()
                 .filter(|t| t.is_finite())
-                .ok_or_else(|| CoreError::Parse {
-                    path: path.to_path_buf(),
-                    line,
-                    message: format!("`{content}` is not a time in seconds"),
+                .ok_or_else(|| {
+                    parse_error(path, line, format!("`{content}` is not a time in seconds"))
                 })
         })
         .collect()

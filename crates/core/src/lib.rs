@@ -23,6 +23,7 @@ pub mod kitti;
 pub mod pose;
 pub mod real_data;
 pub mod sequence;
+mod text_lines;
 pub mod trajectory_file;
 pub mod tum;
 

@@ -19,6 +19,7 @@ use crate::calibration::{Rig, ThermalEncoding};
 use crate::error::{CoreError, Result};
 use crate::frame::{RawFrame, ThermalImage};
 use crate::image::{DepthMmImage, GrayImage, Image, RgbImage};
+use crate::text_lines::{data_lines, parse_error};
 use std::path::{Path, PathBuf};
 
 /// Options for opening a sequence.
@@ -80,16 +81,8 @@ pub struct Sequence {
 pub fn read_list(path: &Path, root: &Path) -> Result<Vec<ListEntry>> {
     let text = std::fs::read_to_string(path).map_err(|e| CoreError::io(path, e))?;
     let mut entries = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let bad = |message: String| CoreError::Parse {
-            path: path.to_path_buf(),
-            line: i + 1,
-            message,
-        };
+    for (number, line) in data_lines(&text) {
+        let bad = |message: String| parse_error(path, number, message);
         let mut fields = line.split_whitespace();
         let (Some(stamp), Some(file), None) = (fields.next(), fields.next(), fields.next()) else {
             return Err(bad("expected `timestamp path`".into()));
@@ -141,16 +134,8 @@ pub fn associate_unique(a: &[f64], b: &[f64], max_diff: f64) -> Vec<(usize, usiz
 pub fn read_associations(path: &Path, root: &Path) -> Result<Vec<(ListEntry, ListEntry)>> {
     let text = std::fs::read_to_string(path).map_err(|e| CoreError::io(path, e))?;
     let mut pairs = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let bad = |message: String| CoreError::Parse {
-            path: path.to_path_buf(),
-            line: i + 1,
-            message,
-        };
+    for (number, line) in data_lines(&text) {
+        let bad = |message: String| parse_error(path, number, message);
         let fields: Vec<&str> = line.split_whitespace().collect();
         if fields.len() != 4 {
             return Err(bad(format!(

@@ -5,22 +5,15 @@
 use crate::atomic::write_atomic;
 use crate::error::{CoreError, Result};
 use crate::pose::{pose_from_tum, StampedPose, Trajectory};
+use crate::text_lines::{data_lines, parse_error};
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// Parse the text of a TUM trajectory; `path` only names the source in errors.
 pub fn parse_tum(text: &str, path: &Path) -> Result<Trajectory> {
     let mut poses = Vec::new();
-    for (index, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let bad = |message: String| CoreError::Parse {
-            path: path.to_path_buf(),
-            line: index + 1,
-            message,
-        };
+    for (number, line) in data_lines(text) {
+        let bad = |message: String| parse_error(path, number, message);
         let values: Vec<f64> = line
             .split(|c: char| c.is_whitespace() || c == ',')
             .filter(|s| !s.is_empty())
