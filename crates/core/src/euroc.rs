@@ -151,10 +151,16 @@ mod tests {
         assert_eq!(seconds_to_ns(0.9999999996), Some(1_000_000_000));
         assert_eq!(seconds_to_ns(f64::NAN), None);
         assert_eq!(seconds_to_ns(1e21), None);
-        for t in [1305031102.175304, 1403636579.763555584, 0.033, 12.5, -3.25] {
+        for t in [
+            1305031102.175304,
+            1_403_636_579.763_555_5,
+            0.033,
+            12.5,
+            -3.25,
+        ] {
             assert_eq!(ns_to_seconds(seconds_to_ns(t).unwrap()), t, "{t}");
         }
-        assert_eq!(ns_to_seconds(1403636579763555584), 1403636579.763555584);
+        assert_eq!(ns_to_seconds(1403636579763555584), 1_403_636_579.763_555_5);
     }
 
     #[test]
@@ -198,7 +204,7 @@ mod tests {
                     0.136696,0.075593\n";
         let t = parse_euroc(text, Path::new("data.csv")).unwrap();
         assert_eq!(t.len(), 1);
-        assert_eq!(t.poses[0].timestamp, 1403636580.838555648);
+        assert_eq!(t.poses[0].timestamp, 1_403_636_580.838_555_6);
         assert_eq!(
             t.poses[0].position(),
             nalgebra::Point3::new(4.688319, -1.786938, 0.783338)

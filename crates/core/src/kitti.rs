@@ -27,8 +27,6 @@ pub enum KittiTimes<'a> {
     Rate(f64),
 }
 
-/// Numbered data lines of a text: blank lines and `#` comments skipped, 1-based line numbers.
-
 /// Parse the text of a KITTI pose file; `path` only names the source in errors.
 pub fn parse_kitti_poses(text: &str, path: &Path) -> Result<Vec<Pose>> {
     let mut poses = Vec::new();

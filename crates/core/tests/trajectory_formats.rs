@@ -8,6 +8,7 @@
 //!   EuRoC ground-truth layout written by Python's csv module.
 //!
 //! evo's outputs are parsed here by splitting numbers, not by the readers under test.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail by panicking
 
 use nalgebra::{Matrix3, Matrix4, Quaternion, UnitQuaternion, Vector3};
 use rdh_core::euroc::{format_euroc, read_euroc};

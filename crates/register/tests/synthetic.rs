@@ -551,6 +551,8 @@ fn carve_edge_shadows(depth: &DepthMmImage, factor: f64, band: usize) -> (DepthM
 
 /// Narrow depth holes beside depth edges take the colour the colour camera sees there (the
 /// background), checked against the true registered colour; blank without hole filling.
+// One index walks the carved-pixel list and five images side by side.
+#[allow(clippy::needless_range_loop)]
 #[test]
 fn edge_shadow_holes_take_the_background_colour() {
     let dir = tempfile::tempdir().unwrap();
