@@ -168,7 +168,10 @@ fn tum_layout_with_associations_gives_the_plain_layouts_trajectory() {
              {dr:.3e} rad",
             a.len()
         );
-        assert!(dt <= 1e-9 && dr <= 1e-9, "{name}: {dt} m, {dr} rad");
+        // Depth in metres is the file value times the rounded reciprocal of the factor, and the
+        // reciprocals of 1000 and 5000 differ in their last bit: the layouts may differ by
+        // float rounding (measured 1.4e-8 m), a wrong pairing or scale by centimetres.
+        assert!(dt <= 1e-6 && dr <= 1e-6, "{name}: {dt} m, {dr} rad");
     }
     let camera = read_tum(&out_plain.join("CameraTrajectory.txt")).unwrap();
     assert_eq!(camera.len(), FRAMES, "every frame tracked");

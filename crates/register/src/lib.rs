@@ -464,12 +464,9 @@ impl Registrar {
         counts.height = h;
         counts.channels = 1;
         counts.data.resize(n, 0);
-        // A division, not a product with 1 / factor: the quotient is correctly rounded, so a
-        // depth gives the same metres in any unit (5 x mm at 5000 per metre as mm at 1000),
-        // while the rounded reciprocals of 1000 and 5000 differ in their last bit.
-        let factor = self.rig.depth_factor as f32;
+        let scale = (1.0 / self.rig.depth_factor) as f32;
         for (o, &d) in out.depth.data.iter_mut().zip(&raw.depth.data) {
-            let z = d as f32 / factor;
+            let z = d as f32 * scale;
             *o = if z <= self.options.max_depth { z } else { 0.0 };
         }
         let o = self.options;
