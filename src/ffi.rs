@@ -307,16 +307,60 @@ mod bridge {
         deterministic: bool,
     }
 
+    /// Tracking state of a frame (C++ `rdh::tracking::TrackingState`).
+    #[namespace = "rdh::tracking"]
+    #[derive(Debug)]
+    #[repr(u8)]
+    enum TrackingState {
+        /// No map yet (too little depth so far).
+        NotInitialized,
+        /// Tracked.
+        Ok,
+        /// Not tracked; the frame is left out of the trajectory.
+        Lost,
+    }
+
+    /// Which initial tracking gave the frame its pose (C++ `rdh::tracking::TrackingMethod`).
+    #[namespace = "rdh::tracking"]
+    #[derive(Debug)]
+    #[repr(u8)]
+    enum TrackingMethod {
+        /// Not tracked.
+        None,
+        /// Constant-velocity prediction, last frame's points by projection.
+        MotionModel,
+        /// Brute-force matching against the reference keyframe.
+        ReferenceKeyframe,
+        /// This frame started the map.
+        Initialisation,
+        /// Found again after being lost (place recognition with the vocabulary, else the
+        /// newest keyframes).
+        Relocalisation,
+    }
+
+    /// Values of the feature mask `track` reads (C++ `rdh::tracking::MaskValue`).
+    #[namespace = "rdh::tracking"]
+    #[derive(Debug)]
+    #[repr(u8)]
+    enum MaskValue {
+        /// Keypoints used.
+        Static = 0,
+        /// Keypoints used only once their points are checked (the geometric check), else
+        /// none.
+        Unknown = 128,
+        /// No keypoints (a person, no colour, or unknown excluded).
+        Person = 255,
+    }
+
     /// What tracking one frame did (see `cpp/include/rdh/tracking/tracker.h`).
-    #[derive(Clone, Copy, Debug, PartialEq)]
+    #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
     struct SlamFrameStats {
-        /// 0 not initialised, 1 OK, 2 lost.
-        state: i32,
+        /// State after the frame.
+        state: TrackingState,
         /// A keyframe was made from this frame.
         keyframe: bool,
-        /// Initial tracking used: 0 none, 1 motion model, 2 reference keyframe, 3 initialisation,
-        /// 4 relocalisation.
-        method: i32,
+        /// The initial tracking that worked.
+        method: TrackingMethod,
         /// ORB keypoints.
         n_features: i32,
         /// Keypoints with depth.
@@ -325,21 +369,22 @@ mod bridge {
         n_initial_matches: i32,
         /// Matches added by local-map tracking.
         n_local_matches: i32,
-        /// Final pose inliers.
+        /// Final pose inliers (verified points only).
         n_inliers: i32,
         /// Geometric check: matches of unverified points judged in this frame.
         n_unverified_matches: i32,
-        /// ... of them within the chi-square bound.
+        /// ... of them within the chi-square bound at the pose the verified points gave.
         n_unverified_consistent: i32,
         /// Points verified by this frame.
         n_points_verified: i32,
-        /// Keyframes in the map.
+        /// Keyframes in the map after the frame.
         n_keyframes: i32,
-        /// Map points.
+        /// Map points after the frame.
         n_map_points: i32,
-        /// Relocalisation candidates tried (lost frames only).
+        /// Relocalisation candidates tried (lost frames only; from the place-recognition
+        /// database with a vocabulary, else the newest keyframes).
         n_place_candidates: i32,
-        /// Keyframe id that relocalised the frame, -1 when none.
+        /// Keyframe id whose match gave a relocalised frame its pose, -1 otherwise.
         relocalised_keyframe: i64,
         /// ORB extraction, ms.
         ms_extract: f64,
@@ -521,6 +566,17 @@ mod bridge {
         fn bow_vector(self: &Vocabulary, descriptors: &[u8]) -> Result<Vec<BowEntry>>;
         /// DBoW2's L1 score of two BoW vectors, in [0, 1].
         fn bow_score(self: &Vocabulary, a: &[BowEntry], b: &[BowEntry]) -> f64;
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/tracking/tracking_codes.h");
+
+        #[namespace = "rdh::tracking"]
+        type TrackingState;
+        #[namespace = "rdh::tracking"]
+        type TrackingMethod;
+        #[namespace = "rdh::tracking"]
+        type MaskValue;
     }
 
     unsafe extern "C++" {
@@ -996,3 +1052,5 @@ unsafe impl Sync for bridge::Vocabulary {}
 unsafe impl Send for bridge::PlaceDatabase {}
 
 pub(crate) use bridge::*;
+/// The tracking record and its codes are also the library's own types (see `crate::slam`).
+pub use bridge::{SlamFrameStats, TrackingMethod, TrackingState};

@@ -40,6 +40,7 @@ use crate::slam::{
 };
 use anyhow::{bail, ensure, Context, Result};
 use rdh_core::{RdhFrame, Trajectory};
+use rdh_mask::{PERSON, STATIC, UNKNOWN};
 use std::collections::HashMap;
 use std::path::Path;
 use std::time::Instant;
@@ -265,10 +266,10 @@ impl DenseMapper {
                 let people: Vec<u8> = mask
                     .iter()
                     .map(|&m| {
-                        if m == 255 || (unknown && m == 128) {
-                            255
+                        if m == PERSON || (unknown && m == UNKNOWN) {
+                            PERSON
                         } else {
-                            0
+                            STATIC
                         }
                     })
                     .collect();
@@ -295,7 +296,7 @@ impl DenseMapper {
                 let x = ((u as f64 - cam.cx) / cam.fx) as f32 * z;
                 let y = ((v as f64 - cam.cy) / cam.fy) as f32 * z;
                 cloud.push([x, y, z], [rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]]);
-                unknown_points.push(unknown.as_ref().is_some_and(|m| m[i] == 128));
+                unknown_points.push(unknown.as_ref().is_some_and(|m| m[i] == UNKNOWN));
                 samples.push(((v / s) * w.div_ceil(s) + u / s) as u32);
             }
         }

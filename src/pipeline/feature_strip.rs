@@ -55,7 +55,7 @@ pub fn capture_tile(
     orb: &OrbSettings,
 ) -> Result<StripTile> {
     let person: Vec<bool> = person
-        .map(|p| p.iter().map(|&v| v == 255).collect())
+        .map(|p| p.iter().map(|&v| v == rdh_mask::PERSON).collect())
         .unwrap_or_default();
     let mut on_people = Vec::new();
     if person.iter().any(|&p| p) {

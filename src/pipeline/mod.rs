@@ -32,7 +32,7 @@ use dense_worker::{DenseWorker, KeyframeImages};
 use rdh_core::sequence::read_gray_png;
 use rdh_core::trajectory_file::TrajectoryFormat;
 use rdh_core::{Rig, Trajectory};
-use rdh_mask::{MaskSettings, Masker};
+use rdh_mask::{MaskSettings, Masker, PERSON, STATIC, UNKNOWN};
 use rdh_register::{RegisterOptions, Registrar};
 use settings::{RunSettings, UnknownPolicy};
 use source::{BagInput, FrameSource};
@@ -845,29 +845,41 @@ fn slam_input(
             0.0
         };
         gray_filled[i] = g.round().clamp(0.0, 255.0) as u8;
-        usable[i] = if share[i] >= MIN_VALID_SHARE { 255 } else { 0 };
+        usable[i] = usable_value(if share[i] >= MIN_VALID_SHARE {
+            STATIC
+        } else {
+            PERSON
+        });
     }
     let mut person_pixels = 0;
     if let Some(person) = person {
         for (u, &p) in usable.iter_mut().zip(person) {
-            person_pixels += usize::from(p == 255);
-            if p == 255 || (p == 128 && unknown == UnknownPolicy::Exclude) {
-                *u = 0;
-            } else if p == 128 && unknown == UnknownPolicy::GeometricCheck && *u == 255 {
-                // 255 - 127 = 128 below: the tracker's "unknown, check its points" value.
-                *u = 127;
+            person_pixels += usize::from(p == PERSON);
+            if p == PERSON || (p == UNKNOWN && unknown == UnknownPolicy::Exclude) {
+                *u = usable_value(PERSON);
+            } else if p == UNKNOWN
+                && unknown == UnknownPolicy::GeometricCheck
+                && *u == usable_value(STATIC)
+            {
+                *u = usable_value(UNKNOWN);
             }
         }
     }
-    // The usable map (not the blocked one) is resampled: pixels mapped from outside the image
-    // come back 0, i.e. blocked.
+    // The usable map (not the tracker's mask) is resampled: pixels mapped from outside the
+    // image come back 0, which reads as PERSON (no keypoints).
     let usable = undistorter.labels(usable)?;
     Ok(SlamInput {
         gray: undistorter.gray(gray_filled)?,
         depth: undistorter.depth(rdh.depth.data.clone())?,
-        mask: usable.iter().map(|&v| 255 - v).collect(),
+        mask: usable.iter().map(|&v| usable_value(v)).collect(),
         person_pixels,
     })
+}
+
+/// The tracker's mask value `label` (rdh_mask's PERSON, UNKNOWN, STATIC) as the usable map
+/// holds it, and back: PERSON - `label`.
+fn usable_value(label: u8) -> u8 {
+    PERSON - label
 }
 
 /// Mean over a HOLE_WINDOW square (cv::blur, border reflected).

@@ -92,87 +92,66 @@ impl SlamSettings {
     }
 }
 
-/// Tracking state of a frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub enum TrackingState {
-    /// No map yet (too little depth so far).
-    NotInitialized,
-    /// Tracked.
-    Ok,
-    /// Not tracked; the frame is left out of the trajectory.
-    Lost,
-}
+/// Tracking state of a frame (the bridge's type: the C++ core reports it as it is).
+pub use crate::ffi::TrackingState;
 
 /// Which initial tracking gave the frame its pose.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub enum TrackingMethod {
-    /// Not tracked.
-    None,
-    /// Constant-velocity prediction, last frame's points by projection.
-    MotionModel,
-    /// Brute-force matching against the reference keyframe.
-    ReferenceKeyframe,
-    /// This frame started the map.
-    Initialisation,
-    /// Found again after being lost (place recognition with the vocabulary, else the newest
-    /// keyframes).
-    Relocalisation,
+pub use crate::ffi::TrackingMethod;
+
+/// What tracking one frame did, with per-stage times: the core's record as the bridge carries
+/// it (fields documented in `src/ffi.rs`).
+pub use crate::ffi::SlamFrameStats as FrameStats;
+
+impl TrackingState {
+    /// The state's name (as run.json writes it); `None` for a value the core never reports.
+    pub fn name(self) -> Option<&'static str> {
+        Some(match self {
+            TrackingState::NotInitialized => "NotInitialized",
+            TrackingState::Ok => "Ok",
+            TrackingState::Lost => "Lost",
+            _ => return None,
+        })
+    }
 }
 
-/// What tracking one frame did, with per-stage times.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct FrameStats {
-    /// State after the frame.
-    pub state: TrackingState,
-    /// A keyframe was made from it.
-    pub keyframe: bool,
-    /// The initial tracking that worked.
-    pub method: TrackingMethod,
-    /// ORB keypoints.
-    pub n_features: i32,
-    /// Keypoints with depth.
-    pub n_with_depth: i32,
-    /// Matches of the initial tracking.
-    pub n_initial_matches: i32,
-    /// Matches added from the local map.
-    pub n_local_matches: i32,
-    /// Final pose inliers (verified points only).
-    pub n_inliers: i32,
-    /// Geometric check: matches of unverified points judged in this frame.
-    pub n_unverified_matches: i32,
-    /// ... of them within the chi-square bound at the pose the verified points gave.
-    pub n_unverified_consistent: i32,
-    /// Points verified by this frame.
-    pub n_points_verified: i32,
-    /// Keyframes in the map after the frame.
-    pub n_keyframes: i32,
-    /// Map points after the frame.
-    pub n_map_points: i32,
-    /// Relocalisation candidates tried (lost frames only; from the place-recognition database
-    /// with a vocabulary, else the newest keyframes).
-    pub n_place_candidates: i32,
-    /// Keyframe id whose match gave a relocalised frame its pose, -1 otherwise.
-    pub relocalised_keyframe: i64,
-    /// ORB extraction, ms.
-    pub ms_extract: f64,
-    /// Motion-model / reference-keyframe tracking, ms.
-    pub ms_initial: f64,
-    /// Local-map tracking, ms.
-    pub ms_local_map: f64,
-    /// Keyframe decision and creation, ms.
-    pub ms_keyframe: f64,
-    /// Local mapping after a new keyframe, ms.
-    pub ms_mapping: f64,
-    /// The whole call, ms.
-    pub ms_total: f64,
-    /// CPU time of the tracking thread in ORB extraction, ms. Unlike the wall-clock times it
-    /// does not include waiting for a core, so on a loaded machine it estimates the idle time.
-    pub cpu_ms_extract: f64,
-    /// CPU time of the tracking thread in synchronous local mapping, ms.
-    pub cpu_ms_mapping: f64,
-    /// CPU time of the tracking thread for the whole call, ms.
-    pub cpu_ms_total: f64,
+impl TrackingMethod {
+    /// The method's name (as run.json writes it); `None` for a value the core never reports.
+    pub fn name(self) -> Option<&'static str> {
+        Some(match self {
+            TrackingMethod::None => "None",
+            TrackingMethod::MotionModel => "MotionModel",
+            TrackingMethod::ReferenceKeyframe => "ReferenceKeyframe",
+            TrackingMethod::Initialisation => "Initialisation",
+            TrackingMethod::Relocalisation => "Relocalisation",
+            _ => return None,
+        })
+    }
 }
+
+// By name, as a Rust enum would be; a value outside the declared ones (which the compile-time
+// check of the bridge against the C++ enum rules out) is written as its number, not renamed.
+impl serde::Serialize for TrackingState {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.name() {
+            Some(name) => s.serialize_str(name),
+            None => s.serialize_u8(self.repr),
+        }
+    }
+}
+
+impl serde::Serialize for TrackingMethod {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.name() {
+            Some(name) => s.serialize_str(name),
+            None => s.serialize_u8(self.repr),
+        }
+    }
+}
+
+// The tracker reads the person mask's values as they are.
+const _: () = assert!(crate::ffi::MaskValue::Person.repr == rdh_mask::PERSON);
+const _: () = assert!(crate::ffi::MaskValue::Unknown.repr == rdh_mask::UNKNOWN);
+const _: () = assert!(crate::ffi::MaskValue::Static.repr == rdh_mask::STATIC);
 
 impl FrameStats {
     /// Tracking time proper: the whole call minus local mapping (which runs in its own thread
@@ -302,46 +281,10 @@ impl SlamSystem {
         mask: Option<&[u8]>,
         timestamp: f64,
     ) -> Result<FrameStats, SlamError> {
-        let s = self
+        Ok(self
             .inner
             .pin_mut()
-            .track(gray, depth_m, mask.unwrap_or(&[]), timestamp)?;
-        Ok(FrameStats {
-            state: match s.state {
-                0 => TrackingState::NotInitialized,
-                1 => TrackingState::Ok,
-                _ => TrackingState::Lost,
-            },
-            keyframe: s.keyframe,
-            method: match s.method {
-                1 => TrackingMethod::MotionModel,
-                2 => TrackingMethod::ReferenceKeyframe,
-                3 => TrackingMethod::Initialisation,
-                4 => TrackingMethod::Relocalisation,
-                _ => TrackingMethod::None,
-            },
-            n_features: s.n_features,
-            n_with_depth: s.n_with_depth,
-            n_initial_matches: s.n_initial_matches,
-            n_local_matches: s.n_local_matches,
-            n_inliers: s.n_inliers,
-            n_unverified_matches: s.n_unverified_matches,
-            n_unverified_consistent: s.n_unverified_consistent,
-            n_points_verified: s.n_points_verified,
-            n_keyframes: s.n_keyframes,
-            n_map_points: s.n_map_points,
-            n_place_candidates: s.n_place_candidates,
-            relocalised_keyframe: s.relocalised_keyframe,
-            ms_extract: s.ms_extract,
-            ms_initial: s.ms_initial,
-            ms_local_map: s.ms_local_map,
-            ms_keyframe: s.ms_keyframe,
-            ms_mapping: s.ms_mapping,
-            ms_total: s.ms_total,
-            cpu_ms_extract: s.cpu_ms_extract,
-            cpu_ms_mapping: s.cpu_ms_mapping,
-            cpu_ms_total: s.cpu_ms_total,
-        })
+            .track(gray, depth_m, mask.unwrap_or(&[]), timestamp)?)
     }
 
     /// Wait until local mapping has processed every keyframe (threaded mode; immediate in

@@ -49,7 +49,7 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
       m = cv::Mat(height_, width_, CV_8UC1, const_cast<std::uint8_t*>(mask.data()));
     const auto s = impl_->track(g, d, m, timestamp);
     SlamFrameStats out;
-    out.state = static_cast<int>(s.state);
+    out.state = s.state;
     out.keyframe = s.keyframe;
     out.method = s.method;
     out.n_features = s.n_features;

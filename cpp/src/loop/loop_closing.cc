@@ -12,16 +12,14 @@ LoopClosing::LoopClosing(const slam::SlamSettings& settings, map::Map& map, std:
       map_(map),
       map_mutex_(map_mutex),
       detector_(loop_settings_.min_consistency) {
-  if (map_mutex_ != nullptr) worker_ = std::thread([this] { worker(); });
+  if (map_mutex_ != nullptr) {
+    queue_ = std::make_unique<slam::WorkQueue<map::Id>>([this](map::Id kf) { process(kf); },
+                                                        slam::PendingOnStop::Drop);
+  }
 }
 
 LoopClosing::~LoopClosing() {
-  {
-    std::lock_guard<std::mutex> lock(state_mutex_);
-    stop_ = true;
-  }
-  state_changed_.notify_all();
-  if (worker_.joinable()) worker_.join();
+  queue_.reset();
   stop_global_ba();
 }
 
@@ -33,7 +31,8 @@ void LoopClosing::configure(const LoopSettings& s) {
         "and min_inliers >= 3 are required");
   }
   std::lock_guard<std::mutex> lock(state_mutex_);
-  if (stats_.keyframes_checked > 0 || !queue_.empty()) {
+  const bool queued = queue_ && queue_->status().queued > 0;
+  if (stats_.keyframes_checked > 0 || queued) {
     throw std::logic_error("loop closing: configure before the first keyframe");
   }
   loop_settings_ = s;
@@ -42,51 +41,23 @@ void LoopClosing::configure(const LoopSettings& s) {
 
 void LoopClosing::submit(map::Id keyframe) {
   if (!loop_settings_.enabled) return;
-  if (map_mutex_ == nullptr) {
+  if (queue_) {
+    queue_->push(keyframe);
+  } else {
     process(keyframe);
-    return;
-  }
-  {
-    std::lock_guard<std::mutex> lock(state_mutex_);
-    queue_.push_back(keyframe);
-  }
-  state_changed_.notify_all();
-}
-
-void LoopClosing::worker() {
-  for (;;) {
-    map::Id kf = map::kNone;
-    {
-      std::unique_lock<std::mutex> lock(state_mutex_);
-      state_changed_.wait(lock, [this] { return stop_ || !queue_.empty(); });
-      if (stop_ || queue_.empty()) return;
-      kf = queue_.front();
-      queue_.pop_front();
-      busy_ = true;
-    }
-    std::string error;
-    try {
-      process(kf);
-    } catch (const std::exception& e) {
-      error = e.what();
-    }
-    {
-      std::lock_guard<std::mutex> lock(state_mutex_);
-      busy_ = false;
-      if (!error.empty() && error_.empty()) error_ = error;
-    }
-    state_changed_.notify_all();
   }
 }
 
 void LoopClosing::finish() {
-  if (map_mutex_ != nullptr) {
-    std::unique_lock<std::mutex> lock(state_mutex_);
-    state_changed_.wait(lock, [this] { return queue_.empty() && !busy_; });
-  }
+  if (queue_) queue_->wait_idle();
   if (global_ba_thread_.joinable()) global_ba_thread_.join();
-  std::lock_guard<std::mutex> lock(state_mutex_);
-  if (!error_.empty()) throw std::runtime_error("loop closing: " + error_);
+  if (queue_) slam::rethrow_with_context(queue_->error(), "loop closing: ");
+  std::exception_ptr global_ba_error;
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    global_ba_error = global_ba_error_;
+  }
+  slam::rethrow_with_context(global_ba_error, "loop closing: global BA: ");
 }
 
 std::vector<LoopEvent> LoopClosing::events() const {
@@ -166,9 +137,9 @@ void LoopClosing::process(map::Id keyframe) {
     global_ba_thread_ = std::thread([this, event_index] {
       try {
         run_global_ba(event_index);
-      } catch (const std::exception& e) {
+      } catch (...) {
         std::lock_guard<std::mutex> lock(state_mutex_);
-        if (error_.empty()) error_ = std::string("global BA: ") + e.what();
+        if (!global_ba_error_) global_ba_error_ = std::current_exception();
       }
     });
   }

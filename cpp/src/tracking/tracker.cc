@@ -30,8 +30,9 @@ optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, 
 // would be, with at most one inconsistent frame per kConsistentPerInconsistent consistent ones.
 constexpr int kVerifyFrames = 5;
 constexpr int kConsistentPerInconsistent = 5;
-// Mask value of pixels the thermal camera does not see, under the geometric check.
-constexpr std::uint8_t kUnknownPixel = 128;
+// Mask values as the pixels of a cv::Mat hold them.
+constexpr auto kUnknownPixel = static_cast<std::uint8_t>(MaskValue::Unknown);
+constexpr auto kPersonPixel = static_cast<std::uint8_t>(MaskValue::Person);
 
 // Matches needed: ORB-SLAM2's RGB-D numbers.
 constexpr int kMinMotionMatches = 20;
@@ -65,9 +66,9 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   const double cpu_start = thread_cpu_ms();
   TrackStats stats;
   double extract_cpu_correction = 0.0;
-  // Under the geometric check only 255 blocks keypoints; 128 (unknown) only tags them.
+  // Under the geometric check only person pixels block keypoints; unknown ones only tag them.
   const bool tag_unknown = settings_.geometric_check && !mask.empty();
-  const cv::Mat blocked = tag_unknown ? cv::Mat(mask == 255) : mask;
+  const cv::Mat blocked = tag_unknown ? cv::Mat(mask == kPersonPixel) : mask;
   orb::Features extracted = orb::extract_orb(gray, blocked, settings_.orb, &extract_cpu_correction);
   std::vector<float> z(extracted.keypoints.size());
   for (std::size_t i = 0; i < z.size(); ++i) {
@@ -103,7 +104,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     stats.ms_mapping = ms_since(t0);
     stats.cpu_ms_mapping = thread_cpu_ms() - cpu0;
     if (ok) {
-      stats.method = 3;
+      stats.method = TrackingMethod::Initialisation;
       stats.keyframe = true;
       stats.n_inliers = stats.n_with_depth;
     }
@@ -122,13 +123,13 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     const auto t0 = Clock::now();
     if (state_ == TrackingState::Ok && has_velocity_) ok = track_motion_model(stats);
     if (ok) {
-      stats.method = 1;
+      stats.method = TrackingMethod::MotionModel;
     } else if (state_ == TrackingState::Lost) {
       ok = relocalise(stats);
-      if (ok) stats.method = 4;
+      if (ok) stats.method = TrackingMethod::Relocalisation;
     } else {
       ok = track_reference_keyframe(stats);
-      if (ok) stats.method = 2;
+      if (ok) stats.method = TrackingMethod::ReferenceKeyframe;
     }
     stats.ms_initial = ms_since(t0);
     if (ok) {
@@ -140,10 +141,10 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
       // not depend on the prediction) gets a second try before the frame counts as lost.
       // The failed attempt is undone first: its pose was wrong, so what it counted as seen
       // and found in the map points is too.
-      if (!ok && stats.method == 1) {
+      if (!ok && stats.method == TrackingMethod::MotionModel) {
         undo_local_map();
         if (track_reference_keyframe(stats)) {
-          stats.method = 2;
+          stats.method = TrackingMethod::ReferenceKeyframe;
           ok = track_local_map(stats);
         }
       }

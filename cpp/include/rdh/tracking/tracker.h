@@ -21,6 +21,7 @@
 #include "rdh/place/vocabulary.h"
 #include "rdh/slam/settings.h"
 #include "rdh/tracking/frame.h"
+#include "rdh/tracking/tracking_codes.h"
 
 #include <opencv2/core.hpp>
 
@@ -32,16 +33,11 @@
 
 namespace rdh::tracking {
 
-/// Tracking states, as ORB-SLAM2 names them.
-enum class TrackingState { NotInitialized = 0, Ok = 1, Lost = 2 };
-
 /// How one frame went.
 struct TrackStats {
   TrackingState state = TrackingState::NotInitialized;
   bool keyframe = false;
-  /// Which initial tracking succeeded: 0 none, 1 motion model, 2 reference keyframe,
-  /// 3 initialisation, 4 relocalisation.
-  int method = 0;
+  TrackingMethod method = TrackingMethod::None;
   int n_features = 0;
   int n_with_depth = 0;
   int n_initial_matches = 0;
