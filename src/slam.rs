@@ -41,7 +41,7 @@ pub use pose::{
 };
 pub use system::{
     FrameStats, LocalBaRecord, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint,
-    TrackingMethod, TrackingState,
+    TrackingMethod, TrackingState, DEFAULT_BASELINE_M, DEFAULT_TH_DEPTH,
 };
 // Loop closing.
 pub use system::{

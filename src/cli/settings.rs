@@ -1,4 +1,4 @@
-//! `rdhslam settings import`: an ORB-SLAM2 or ORB-SLAM3 RGB-D settings file (OpenCV FileStorage
+//! `rdhslam settings defaults`: the default settings file. `rdhslam settings import`: an ORB-SLAM2 or ORB-SLAM3 RGB-D settings file (OpenCV FileStorage
 //! YAML, e.g. ORB-SLAM2's `Examples/RGB-D/TUM1.yaml`) as rdhslam's two files: the rig
 //! (`calibration.yaml`, one camera: ORB-SLAM's RGB-D input is depth registered to colour) and
 //! the algorithm's settings (`settings.yaml`, the defaults with ORB-SLAM's values where rdhslam
@@ -32,6 +32,19 @@ pub enum SettingsCommand {
     /// Convert an ORB-SLAM2 / ORB-SLAM3 RGB-D settings file into OUT_DIR/calibration.yaml and
     /// OUT_DIR/settings.yaml, listing the keys it does not convert.
     Import(ImportArgs),
+    /// Write the default settings file (every key with its default and a comment; the
+    /// vocabulary path relative to the file's folder), to edit and pass to `--settings`.
+    Defaults(DefaultsArgs),
+}
+
+/// Arguments of `rdhslam settings defaults`.
+#[derive(Debug, Args)]
+pub struct DefaultsArgs {
+    /// The settings file to write.
+    pub output: PathBuf,
+    /// Replace the file when it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Arguments of `rdhslam settings import`.
@@ -259,7 +272,20 @@ fn convert(args: &ImportArgs, text: &str) -> Result<Converted> {
 pub fn run(args: &SettingsArgs, quiet: bool) -> Result<()> {
     match &args.command {
         SettingsCommand::Import(a) => import(a, quiet),
+        SettingsCommand::Defaults(a) => defaults(a, quiet),
     }
+}
+
+fn defaults(args: &DefaultsArgs, quiet: bool) -> Result<()> {
+    if !args.force && args.output.exists() {
+        bail!("{}: exists (--force replaces it)", args.output.display());
+    }
+    let yaml = RunSettings::default().to_yaml_for(&args.output);
+    rdh_core::atomic::write_atomic(&args.output, yaml.as_bytes())?;
+    if !quiet {
+        println!("wrote {}", args.output.display());
+    }
+    Ok(())
 }
 
 fn import(args: &ImportArgs, quiet: bool) -> Result<()> {

@@ -3,7 +3,7 @@
 //! every value is checked; an error names the file and the key. `config/settings.yaml` holds the
 //! defaults with a comment on each key; [`RunSettings::to_yaml`] writes the same keys.
 
-use crate::slam::{OrbSettings, Pinhole, SlamSettings};
+use crate::slam::{LoopClosingSettings, OrbSettings, Pinhole, SlamSettings, DEFAULT_TH_DEPTH};
 use anyhow::{bail, Context, Result};
 use rdh_core::fs_yaml::Reader;
 use std::path::{Component, Path, PathBuf};
@@ -37,6 +37,28 @@ fn normalise(path: &Path) -> PathBuf {
             }
             other => out.push(other),
         }
+    }
+    out
+}
+
+/// `target` as a path relative to the folder `base` when both are absolute (through `..` where
+/// needed), else `target` itself.
+fn relative_to(base: &Path, target: &Path) -> PathBuf {
+    if !(base.is_absolute() && target.is_absolute()) {
+        return target.to_owned();
+    }
+    let (base, target) = (normalise(base), normalise(target));
+    let common = base
+        .components()
+        .zip(target.components())
+        .take_while(|(a, b)| a == b)
+        .count();
+    let mut out = PathBuf::new();
+    for _ in base.components().skip(common) {
+        out.push("..");
+    }
+    for c in target.components().skip(common) {
+        out.push(c);
     }
     out
 }
@@ -84,25 +106,38 @@ pub struct RunSettings {
 }
 
 impl Default for RunSettings {
+    /// The core's defaults ([`SlamSettings::for_camera`], [`LoopClosingSettings`]), the
+    /// geometric check for unknown pixels, blank depth holes and the shipped vocabulary.
     fn default() -> Self {
+        let core = SlamSettings::for_camera(
+            Pinhole {
+                fx: 1.0,
+                fy: 1.0,
+                cx: 0.0,
+                cy: 0.0,
+            },
+            1,
+            1,
+        );
+        let loops = LoopClosingSettings::default();
         Self {
             bf: 0.0,
-            th_depth: 40.0,
-            fps: 30,
-            orb: OrbSettings::default(),
-            min_depth: 0.1,
-            max_depth: 8.0,
-            min_init_points: 500,
-            brute_force_ratio: 0.75,
-            min_distance_rejection: false,
-            local_bundle_adjustment: true,
-            keyframe_culling: true,
-            triangulation: true,
+            th_depth: DEFAULT_TH_DEPTH,
+            fps: core.max_frames_between_keyframes,
+            orb: core.orb,
+            min_depth: core.min_depth,
+            max_depth: core.max_depth,
+            min_init_points: core.min_init_points,
+            brute_force_ratio: core.brute_force_ratio,
+            min_distance_rejection: core.min_distance_rejection,
+            local_bundle_adjustment: core.local_bundle_adjustment,
+            keyframe_culling: core.keyframe_culling,
+            triangulation: core.triangulation,
             unknown: UnknownPolicy::GeometricCheck,
             depth_hole_fill: 0,
             vocabulary: default_vocabulary(),
-            loop_closing: true,
-            global_bundle_adjustment: true,
+            loop_closing: loops.enabled,
+            global_bundle_adjustment: loops.global_bundle_adjustment,
         }
     }
 }
@@ -261,6 +296,19 @@ impl RunSettings {
         )
     }
 
+    /// The settings file text for a file at `path`: as [`RunSettings::to_yaml`], with the
+    /// vocabulary written relative to the file's folder (as the reader resolves it), so the
+    /// file keeps working when the folder tree moves. `config/settings.yaml` is the defaults'.
+    pub fn to_yaml_for(&self, path: &Path) -> String {
+        let folder = std::path::absolute(path)
+            .ok()
+            .and_then(|p| p.parent().map(Path::to_owned))
+            .unwrap_or_default();
+        let mut relative = self.clone();
+        relative.vocabulary = relative_to(&folder, &self.vocabulary);
+        relative.to_yaml()
+    }
+
     /// The core's settings for an undistorted camera of this size.
     pub fn slam_settings(
         &self,
@@ -337,5 +385,23 @@ mod tests {
     fn shipped_settings_file_is_the_defaults() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/settings.yaml");
         assert_eq!(RunSettings::read(&path).unwrap(), RunSettings::default());
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text == RunSettings::default().to_yaml_for(&path),
+            "config/settings.yaml is not the defaults' text: regenerate it with \
+             `rdhslam settings defaults config/settings.yaml --force`"
+        );
+    }
+
+    #[test]
+    fn relative_paths_go_up_where_needed() {
+        let r = |a: &str, b: &str| relative_to(Path::new(a), Path::new(b));
+        assert_eq!(
+            r("/a/config", "/a/third_party/v.txt"),
+            Path::new("../third_party/v.txt")
+        );
+        assert_eq!(r("/a", "/a/v.txt"), Path::new("v.txt"));
+        assert_eq!(r("/a/b/c", "/x/v.txt"), Path::new("../../../x/v.txt"));
+        assert_eq!(r("rel", "/x/v.txt"), Path::new("/x/v.txt"));
     }
 }

@@ -64,11 +64,18 @@ pub struct SlamSettings {
     pub deterministic: bool,
 }
 
+/// ORB-SLAM2's RGB-D virtual stereo baseline for a depth camera (Kinect-like), metres.
+pub const DEFAULT_BASELINE_M: f64 = 0.08;
+/// ORB-SLAM2's `ThDepth`: points nearer than this many baselines are close.
+pub const DEFAULT_TH_DEPTH: f64 = 40.0;
+
 impl SlamSettings {
-    /// ORB-SLAM2's RGB-D defaults for a camera: `bf` = 0.08 m x fx (a Kinect-like virtual
-    /// baseline), `ThDepth` 40 baselines, keyframes at least every 30 frames.
+    /// The defaults of every setting (the only place they are written; the settings file's
+    /// defaults and the C++ core take them from here): ORB-SLAM2's RGB-D ones for a camera,
+    /// `bf` = [`DEFAULT_BASELINE_M`] x fx, `ThDepth` [`DEFAULT_TH_DEPTH`] baselines, keyframes
+    /// at least every 30 frames.
     pub fn for_camera(camera: Pinhole, width: usize, height: usize) -> Self {
-        let baseline = 0.08;
+        let baseline = DEFAULT_BASELINE_M;
         Self {
             camera,
             width,
@@ -76,7 +83,7 @@ impl SlamSettings {
             bf: baseline * camera.fx,
             min_depth: 0.1,
             max_depth: 8.0,
-            close_depth: 40.0 * baseline,
+            close_depth: DEFAULT_TH_DEPTH * baseline,
             orb: OrbSettings::default(),
             min_init_points: 500,
             max_frames_between_keyframes: 30,
@@ -253,10 +260,13 @@ impl SlamSystem {
                 "new_slam_system returned no system".to_owned(),
             ));
         }
-        Ok(Self {
+        let mut system = Self {
             inner,
             settings: *settings,
-        })
+        };
+        // The core keeps no defaults of its own: loop closing starts with Rust's.
+        system.configure_loop_closing(&LoopClosingSettings::default())?;
+        Ok(system)
     }
 
     /// Give the system its place-recognition vocabulary: keyframes get bags of words and a

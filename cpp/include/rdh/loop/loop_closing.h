@@ -39,14 +39,15 @@
 
 namespace rdh::loop {
 
-/// Settings (ORB-SLAM2's values).
+/// Settings, set by configure() from Rust's LoopClosingSettings (src/slam/system/loop_closing.rs),
+/// which holds the defaults (ORB-SLAM2's values); unconfigured, loop closing is off.
 struct LoopSettings {
-  bool enabled = true;
-  bool global_bundle_adjustment = true;
-  int min_consistency = 3;
-  int min_keyframes_between = 10;
-  int min_bow_matches = 20;
-  int min_inliers = 40;
+  bool enabled = false;
+  bool global_bundle_adjustment = false;
+  int min_consistency = 1;
+  int min_keyframes_between = 0;
+  int min_bow_matches = 0;
+  int min_inliers = 0;
 };
 
 /// One closed loop, for run.json.

@@ -26,8 +26,8 @@ struct FeatureCamera {
   /// Virtual stereo baseline x fx (pixels x metres).
   double bf = 0.0;
   /// Depth accepted as a measurement, metres.
-  double min_depth = 0.1;
-  double max_depth = 8.0;
+  double min_depth = 0.0;
+  double max_depth = 0.0;
 };
 
 /// Grid cells over the image for radius searches.

@@ -14,20 +14,20 @@ namespace rdh::orb {
 /// Bytes per descriptor (256 bits).
 constexpr std::size_t kDescriptorBytes = 32;
 
-/// Extractor settings; the defaults are ORB-SLAM2's RGB-D defaults.
+/// Extractor settings, set from Rust's OrbSettings (src/slam/orb.rs), which holds the defaults.
 struct OrbSettings {
   /// Total keypoint budget over all levels.
-  int n_features = 1000;
+  int n_features = 0;
   /// Scale between consecutive pyramid levels (> 1).
-  double scale_factor = 1.2;
+  double scale_factor = 0.0;
   /// Pyramid levels (>= 1).
-  int n_levels = 8;
+  int n_levels = 0;
   /// FAST threshold tried first in each cell.
-  int ini_fast_threshold = 20;
+  int ini_fast_threshold = 0;
   /// FAST threshold used in a cell where the first found nothing.
-  int min_fast_threshold = 7;
+  int min_fast_threshold = 0;
   /// Edge of a FAST detection cell, pixels of the level image.
-  int cell_size = 30;
+  int cell_size = 0;
 };
 
 /// One keypoint.

@@ -1,5 +1,6 @@
-// Settings of the SLAM core (tracking and local mapping). Defaults are ORB-SLAM2's RGB-D ones;
-// the Rust side reads them from the settings file (ORB-SLAM2 key names where they exist).
+// Settings of the SLAM core (tracking and local mapping). The bridge sets every value from
+// Rust's SlamSettings (src/slam/system.rs), which holds the defaults (ORB-SLAM2's RGB-D ones);
+// the zeros here only keep an unset struct defined.
 #pragma once
 
 #include "rdh/map/features.h"
@@ -13,28 +14,28 @@ struct SlamSettings {
   map::FeatureCamera camera;
   orb::OrbSettings orb;
   /// Points nearer than this are "close" (ORB-SLAM2's ThDepth x baseline), metres.
-  double close_depth = 3.0;
+  double close_depth = 0.0;
   /// Depth-backed keypoints needed to initialise the map.
-  int min_init_points = 500;
+  int min_init_points = 0;
   /// A keyframe is due after at most this many frames (ORB-SLAM2: the frame rate).
-  int max_frames_between_keyframes = 30;
+  int max_frames_between_keyframes = 0;
   /// ... and not before this many.
   int min_frames_between_keyframes = 0;
   /// Reference-keyframe tracking: brute-force ratio, and the paper's rejection of matches
   /// farther than twice the minimum distance.
-  float brute_force_ratio = 0.75F;
+  float brute_force_ratio = 0.0F;
   bool min_distance_rejection = false;
-  /// Local mapping stages (for ablation; all on by default).
-  bool local_bundle_adjustment = true;
-  bool keyframe_culling = true;
-  bool triangulation = true;
+  /// Local mapping stages (for ablation).
+  bool local_bundle_adjustment = false;
+  bool keyframe_culling = false;
+  bool triangulation = false;
   /// Pixels the thermal camera does not see come as 128 in the mask: their keypoints are
   /// used, but the points made from them wait for the geometric check (map.h) before they
   /// steer the pose or bundle adjustment. Off: any non-zero mask pixel is blocked.
   bool geometric_check = false;
   /// Local mapping runs synchronously after each keyframe and BA is single-threaded, so a run
   /// is repeatable.
-  bool deterministic = true;
+  bool deterministic = false;
 };
 
 /// Throws std::invalid_argument naming the first bad value.
