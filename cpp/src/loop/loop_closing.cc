@@ -7,12 +7,13 @@
 
 namespace rdh::loop {
 
-LoopClosing::LoopClosing(const slam::SlamSettings& settings, map::Map& map, std::mutex* map_mutex)
+LoopClosing::LoopClosing(const slam::SlamSettings& settings, map::Map& map,
+                         map::MapAccess map_access)
     : settings_(settings),
       map_(map),
-      map_mutex_(map_mutex),
+      map_access_(map_access),
       detector_(loop_settings_.min_consistency) {
-  if (map_mutex_ != nullptr) {
+  if (map_access_.threaded()) {
     queue_ = std::make_unique<slam::WorkQueue<map::Id>>([this](map::Id kf) { process(kf); },
                                                         slam::PendingOnStop::Drop);
   }
@@ -78,8 +79,7 @@ void LoopClosing::stop_global_ba() {
 }
 
 void LoopClosing::process(map::Id keyframe) {
-  std::unique_lock<std::mutex> map_lock;
-  if (map_mutex_ != nullptr) map_lock = std::unique_lock<std::mutex>(*map_mutex_);
+  std::unique_lock<std::mutex> map_lock = map_access_.lock();
   {
     std::lock_guard<std::mutex> lock(state_mutex_);
     ++stats_.keyframes_checked;
@@ -101,7 +101,7 @@ void LoopClosing::process(map::Id keyframe) {
   if (!compute_loop(keyframe, candidates, match)) return;
 
   // A global BA still running works on the map before this loop: drop it.
-  if (map_mutex_ != nullptr && global_ba_thread_.joinable()) {
+  if (map_access_.threaded() && global_ba_thread_.joinable()) {
     abort_global_ba_ = true;
     map_lock.unlock();
     stop_global_ba();
@@ -131,7 +131,7 @@ void LoopClosing::process(map::Id keyframe) {
     events_.push_back(event);
   }
   if (!loop_settings_.global_bundle_adjustment) return;
-  if (map_mutex_ == nullptr) {
+  if (!map_access_.threaded()) {
     run_global_ba(event_index);
   } else {
     global_ba_thread_ = std::thread([this, event_index] {
@@ -149,23 +149,21 @@ void LoopClosing::run_global_ba(std::size_t event_index) {
   const auto t0 = std::chrono::steady_clock::now();
   GlobalBaProblem problem;
   {
-    std::unique_lock<std::mutex> map_lock;
-    if (map_mutex_ != nullptr) map_lock = std::unique_lock<std::mutex>(*map_mutex_);
+    std::unique_lock<std::mutex> map_lock = map_access_.lock();
     problem = gather_global_ba(map_);
   }
   if (problem.observations.empty()) return;
   optim::BaResult result;
   try {
     result =
-        solve_global_ba(problem, settings_, map_mutex_ != nullptr ? &abort_global_ba_ : nullptr);
+        solve_global_ba(problem, settings_, map_access_.threaded() ? &abort_global_ba_ : nullptr);
   } catch (const std::runtime_error&) {
     // Ceres could not solve it: the pose-graph result stands.
     return;
   }
   if (abort_global_ba_) return;
   {
-    std::unique_lock<std::mutex> map_lock;
-    if (map_mutex_ != nullptr) map_lock = std::unique_lock<std::mutex>(*map_mutex_);
+    std::unique_lock<std::mutex> map_lock = map_access_.lock();
     // A new loop may have been found while this thread waited for the map.
     if (abort_global_ba_) return;
     apply_global_ba(map_, problem, result);

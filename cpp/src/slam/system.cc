@@ -17,8 +17,8 @@ System::System(const SlamSettings& settings)
               loop_.submit(kf);
             }
           },
-          settings_.deterministic ? nullptr : &map_mutex_),
-      loop_(settings_, map_, settings_.deterministic ? nullptr : &map_mutex_) {
+          map_access()),
+      loop_(settings_, map_, map_access()) {
   if (!settings_.deterministic) {
     tracker_.set_mapping_status([this] {
       const QueueStatus s = mapping_queue_->status();

@@ -48,8 +48,11 @@ constexpr std::size_t kMaxQueuedKeyframes = 3;
 }  // namespace
 
 Tracker::Tracker(const slam::SlamSettings& settings, map::Map& map,
-                 std::function<void(map::Id)> on_keyframe, std::mutex* map_mutex)
-    : settings_(settings), map_(map), on_keyframe_(std::move(on_keyframe)), map_mutex_(map_mutex) {
+                 std::function<void(map::Id)> on_keyframe, map::MapAccess map_access)
+    : settings_(settings),
+      map_(map),
+      on_keyframe_(std::move(on_keyframe)),
+      map_access_(map_access) {
   slam::validate(settings_);
 }
 
@@ -94,8 +97,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   stats.ms_extract = ms_since(t_start);
   stats.cpu_ms_extract = thread_cpu_ms() - cpu_start + extract_cpu_correction;
 
-  std::unique_lock<std::mutex> lock;
-  if (map_mutex_ != nullptr) lock = std::unique_lock<std::mutex>(*map_mutex_);
+  std::unique_lock<std::mutex> lock = map_access_.lock();
   bool ok = false;
   if (state_ == TrackingState::NotInitialized) {
     const auto t0 = Clock::now();

@@ -16,7 +16,7 @@
 //  5. global bundle adjustment of all keyframes and points (rdh/loop/global_ba.h), first
 //     keyframe fixed; keyframes and points made while it ran follow their parent / reference
 //     keyframe's correction.
-// Deterministic mode (no map mutex given): everything runs inside submit(). Threaded mode:
+// Deterministic mode (synchronous map access): everything runs inside submit(). Threaded mode:
 // submit() queues the keyframe for the loop thread, which holds the map mutex while it detects
 // and corrects; global BA solves in its own thread on a copy without the mutex and is
 // interrupted (its result dropped) when a new loop is found or the system shuts down.
@@ -25,6 +25,7 @@
 #include "rdh/loop/global_ba.h"
 #include "rdh/loop/loop_detector.h"
 #include "rdh/map/map.h"
+#include "rdh/map/map_access.h"
 #include "rdh/slam/settings.h"
 #include "rdh/slam/work_queue.h"
 
@@ -110,8 +111,8 @@ struct LoopMatch {
 /// The loop closer.
 class LoopClosing {
  public:
-  /// `map_mutex` null: deterministic (synchronous); else the loop thread starts.
-  LoopClosing(const slam::SlamSettings& settings, map::Map& map, std::mutex* map_mutex);
+  /// Threaded `map_access`: the loop thread starts; synchronous: submit() runs everything.
+  LoopClosing(const slam::SlamSettings& settings, map::Map& map, map::MapAccess map_access);
   ~LoopClosing();
   LoopClosing(const LoopClosing&) = delete;
   LoopClosing& operator=(const LoopClosing&) = delete;
@@ -145,7 +146,7 @@ class LoopClosing {
   slam::SlamSettings settings_;
   LoopSettings loop_settings_;
   map::Map& map_;
-  std::mutex* map_mutex_;
+  map::MapAccess map_access_;
   LoopDetector detector_;
   map::Id last_loop_keyframe_ = map::kNone;
   /// Loop edges of every closed loop (kept for later pose graphs).

@@ -93,6 +93,11 @@ class System {
   /// Local mapping and loop submission of one keyframe in the mapping thread.
   void map_keyframe(map::Id keyframe);
   void rethrow_mapping_error() const;
+  /// The map mutex in the threaded mode, no locking in the deterministic one.
+  map::MapAccess map_access() {
+    return settings_.deterministic ? map::MapAccess::synchronous()
+                                   : map::MapAccess::shared(map_mutex_);
+  }
 
   SlamSettings settings_;
   map::Map map_;

@@ -18,6 +18,7 @@
 #pragma once
 
 #include "rdh/map/map.h"
+#include "rdh/map/map_access.h"
 #include "rdh/place/vocabulary.h"
 #include "rdh/slam/settings.h"
 #include "rdh/tracking/frame.h"
@@ -87,10 +88,11 @@ struct FrameRecord {
 /// The tracker. `on_keyframe` runs local mapping on a new keyframe (synchronously).
 class Tracker {
  public:
-  /// `map_mutex` (may be null in synchronous mode) guards the map against a local-mapping
-  /// thread: tracking holds it from matching to the keyframe decision, not during extraction.
+  /// In the threaded mode `map_access` guards the map against the local-mapping thread:
+  /// tracking holds it from matching to the keyframe decision, not during extraction.
   Tracker(const slam::SlamSettings& settings, map::Map& map,
-          std::function<void(map::Id)> on_keyframe, std::mutex* map_mutex = nullptr);
+          std::function<void(map::Id)> on_keyframe,
+          map::MapAccess map_access = map::MapAccess::synchronous());
 
   /// Track one frame: grey CV_8UC1, depth CV_32FC1 metres (0 = none), mask empty or CV_8UC1
   /// (non-zero = no features there).
@@ -149,7 +151,7 @@ class Tracker {
   slam::SlamSettings settings_;
   map::Map& map_;
   std::function<void(map::Id)> on_keyframe_;
-  std::mutex* map_mutex_ = nullptr;
+  map::MapAccess map_access_;
   std::function<MappingStatus()> mapping_status_;
   std::shared_ptr<const place::Vocabulary> vocabulary_;
   TrackingState state_ = TrackingState::NotInitialized;
