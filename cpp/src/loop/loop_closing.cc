@@ -13,14 +13,16 @@ LoopClosing::LoopClosing(const slam::SlamSettings& settings, map::Map& map,
       map_(map),
       map_access_(map_access),
       detector_(loop_settings_.min_consistency) {
-  if (map_access_.threaded()) {
-    queue_ = std::make_unique<slam::WorkQueue<map::Id>>([this](map::Id kf) { process(kf); },
-                                                        slam::PendingOnStop::Drop);
-  }
+  if (map_access_.threaded()) worker_ = std::thread([this] { worker(); });
 }
 
 LoopClosing::~LoopClosing() {
-  queue_.reset();
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    stop_ = true;
+  }
+  state_changed_.notify_all();
+  if (worker_.joinable()) worker_.join();
   stop_global_ba();
 }
 
@@ -32,8 +34,7 @@ void LoopClosing::configure(const LoopSettings& s) {
         "and min_inliers >= 3 are required");
   }
   std::lock_guard<std::mutex> lock(state_mutex_);
-  const bool queued = queue_ && queue_->status().queued > 0;
-  if (stats_.keyframes_checked > 0 || queued) {
+  if (stats_.keyframes_checked > 0 || !queue_.empty()) {
     throw std::logic_error("loop closing: configure before the first keyframe");
   }
   loop_settings_ = s;
@@ -42,23 +43,51 @@ void LoopClosing::configure(const LoopSettings& s) {
 
 void LoopClosing::submit(map::Id keyframe) {
   if (!loop_settings_.enabled) return;
-  if (queue_) {
-    queue_->push(keyframe);
-  } else {
+  if (!map_access_.threaded()) {
     process(keyframe);
+    return;
+  }
+  {
+    std::lock_guard<std::mutex> lock(state_mutex_);
+    queue_.push_back(keyframe);
+  }
+  state_changed_.notify_all();
+}
+
+void LoopClosing::worker() {
+  for (;;) {
+    map::Id kf = map::kNone;
+    {
+      std::unique_lock<std::mutex> lock(state_mutex_);
+      state_changed_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+      if (stop_ || queue_.empty()) return;
+      kf = queue_.front();
+      queue_.pop_front();
+      busy_ = true;
+    }
+    std::string error;
+    try {
+      process(kf);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+    {
+      std::lock_guard<std::mutex> lock(state_mutex_);
+      busy_ = false;
+      if (!error.empty() && error_.empty()) error_ = error;
+    }
+    state_changed_.notify_all();
   }
 }
 
 void LoopClosing::finish() {
-  if (queue_) queue_->wait_idle();
-  if (global_ba_thread_.joinable()) global_ba_thread_.join();
-  if (queue_) slam::rethrow_with_context(queue_->error(), "loop closing: ");
-  std::exception_ptr global_ba_error;
-  {
-    std::lock_guard<std::mutex> lock(state_mutex_);
-    global_ba_error = global_ba_error_;
+  if (map_access_.threaded()) {
+    std::unique_lock<std::mutex> lock(state_mutex_);
+    state_changed_.wait(lock, [this] { return queue_.empty() && !busy_; });
   }
-  slam::rethrow_with_context(global_ba_error, "loop closing: global BA: ");
+  if (global_ba_thread_.joinable()) global_ba_thread_.join();
+  std::lock_guard<std::mutex> lock(state_mutex_);
+  if (!error_.empty()) throw std::runtime_error("loop closing: " + error_);
 }
 
 std::vector<LoopEvent> LoopClosing::events() const {
@@ -137,9 +166,9 @@ void LoopClosing::process(map::Id keyframe) {
     global_ba_thread_ = std::thread([this, event_index] {
       try {
         run_global_ba(event_index);
-      } catch (...) {
+      } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(state_mutex_);
-        if (!global_ba_error_) global_ba_error_ = std::current_exception();
+        if (error_.empty()) error_ = std::string("global BA: ") + e.what();
       }
     });
   }

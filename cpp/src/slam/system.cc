@@ -10,45 +10,89 @@ System::System(const SlamSettings& settings)
       tracker_(
           settings_, map_,
           [this](map::Id kf) {
-            if (mapping_queue_) {
-              mapping_queue_->push(kf);
-            } else {
+            if (settings_.deterministic) {
               mapping_.process(kf);
               loop_.submit(kf);
+            } else {
+              enqueue(kf);
             }
           },
           map_access()),
       loop_(settings_, map_, map_access()) {
   if (!settings_.deterministic) {
     tracker_.set_mapping_status([this] {
-      const QueueStatus s = mapping_queue_->status();
-      return tracking::MappingStatus{s.queued == 0 && !s.busy, s.queued};
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      return tracking::MappingStatus{queue_.empty() && !busy_, queue_.size()};
     });
     mapping_.set_abort_flag(&abort_ba_);
-    // The new keyframe matters more than polishing the previous window.
-    mapping_queue_ = std::make_unique<WorkQueue<map::Id>>([this](map::Id kf) { map_keyframe(kf); },
-                                                          PendingOnStop::Handle, &abort_ba_);
+    worker_ = std::thread([this] { mapping_loop(); });
   }
 }
 
-System::~System() { mapping_queue_.reset(); }
-
-void System::map_keyframe(map::Id keyframe) {
-  std::unique_lock<std::mutex> map_lock(map_mutex_);
-  mapping_.process(keyframe, &map_lock);
-  map_lock.unlock();
-  loop_.submit(keyframe);
+System::~System() {
+  {
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    stop_ = true;
+  }
+  queue_changed_.notify_all();
+  if (worker_.joinable()) worker_.join();
 }
 
-void System::rethrow_mapping_error() const {
-  if (mapping_queue_) rethrow_with_context(mapping_queue_->error(), "local mapping: ");
+void System::enqueue(map::Id keyframe) {
+  {
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    queue_.push_back(keyframe);
+    // The new keyframe matters more than polishing the previous window.
+    if (busy_) abort_ba_ = true;
+  }
+  queue_changed_.notify_all();
+}
+
+void System::mapping_loop() {
+  for (;;) {
+    map::Id kf = map::kNone;
+    {
+      std::unique_lock<std::mutex> lock(queue_mutex_);
+      queue_changed_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+      if (queue_.empty()) return;
+      kf = queue_.front();
+      queue_.pop_front();
+      busy_ = true;
+      abort_ba_ = false;
+    }
+    std::string error;
+    try {
+      std::unique_lock<std::mutex> map_lock(map_mutex_);
+      mapping_.process(kf, &map_lock);
+      map_lock.unlock();
+      loop_.submit(kf);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+    {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      busy_ = false;
+      if (!error.empty() && mapping_error_.empty()) mapping_error_ = error;
+    }
+    queue_changed_.notify_all();
+  }
+}
+
+void System::rethrow_mapping_error() {
+  std::lock_guard<std::mutex> lock(queue_mutex_);
+  if (!mapping_error_.empty()) throw std::runtime_error("local mapping: " + mapping_error_);
 }
 
 void System::finish() {
-  if (mapping_queue_) {
-    mapping_queue_->wait_idle();
-    rethrow_mapping_error();
+  if (settings_.deterministic) {
+    loop_.finish();
+    return;
   }
+  {
+    std::unique_lock<std::mutex> lock(queue_mutex_);
+    queue_changed_.wait(lock, [this] { return queue_.empty() && !busy_; });
+  }
+  rethrow_mapping_error();
   loop_.finish();
 }
 

@@ -27,11 +27,10 @@
 #include "rdh/map/map.h"
 #include "rdh/map/map_access.h"
 #include "rdh/slam/settings.h"
-#include "rdh/slam/work_queue.h"
 
 #include <atomic>
-#include <exception>
-#include <memory>
+#include <condition_variable>
+#include <deque>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -142,6 +141,7 @@ class LoopClosing {
   void count_rejected(RejectStage stage, int bow, int ransac, int inliers);
   void run_global_ba(std::size_t event_index);
   void stop_global_ba();
+  void worker();
 
   slam::SlamSettings settings_;
   LoopSettings loop_settings_;
@@ -152,16 +152,17 @@ class LoopClosing {
   /// Loop edges of every closed loop (kept for later pose graphs).
   std::vector<std::pair<map::Id, map::Id>> loop_edges_;
 
-  /// Guards the counters and events, which the loop and global-BA threads update.
   mutable std::mutex state_mutex_;
+  std::condition_variable state_changed_;
+  std::deque<map::Id> queue_;
+  bool busy_ = false;
+  bool stop_ = false;
+  std::string error_;
   std::vector<LoopEvent> events_;
   LoopStats stats_;
-  /// The first exception of a global BA thread.
-  std::exception_ptr global_ba_error_;
   std::atomic<bool> abort_global_ba_{false};
   std::thread global_ba_thread_;
-  /// The loop thread (threaded mode only); last, so it stops before what it uses goes.
-  std::unique_ptr<slam::WorkQueue<map::Id>> queue_;
+  std::thread worker_;
 };
 
 }  // namespace rdh::loop

@@ -13,16 +13,18 @@
 #include "rdh/map/map.h"
 #include "rdh/mapping/local_mapping.h"
 #include "rdh/slam/settings.h"
-#include "rdh/slam/work_queue.h"
 #include "rdh/tracking/tracker.h"
 
 #include <opencv2/core.hpp>
 
 #include <atomic>
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -90,9 +92,9 @@ class System {
                 bool keep_mapping);
 
  private:
-  /// Local mapping and loop submission of one keyframe in the mapping thread.
-  void map_keyframe(map::Id keyframe);
-  void rethrow_mapping_error() const;
+  void enqueue(map::Id keyframe);
+  void mapping_loop();
+  void rethrow_mapping_error();
   /// The map mutex in the threaded mode, no locking in the deterministic one.
   map::MapAccess map_access() {
     return settings_.deterministic ? map::MapAccess::synchronous()
@@ -105,10 +107,14 @@ class System {
   mutable std::mutex map_mutex_;
   tracking::Tracker tracker_;
   loop::LoopClosing loop_;
-  /// Set when a keyframe arrives while local mapping is busy: its bundle adjustment gives way.
+  std::mutex queue_mutex_;
+  std::condition_variable queue_changed_;
+  std::deque<map::Id> queue_;
+  bool busy_ = false;
   std::atomic<bool> abort_ba_{false};
-  /// The mapping thread (threaded mode only); last, so it stops before what it uses goes.
-  std::unique_ptr<WorkQueue<map::Id>> mapping_queue_;
+  bool stop_ = false;
+  std::string mapping_error_;
+  std::thread worker_;
 };
 
 }  // namespace rdh::slam
