@@ -398,11 +398,12 @@ mod bridge {
         ms_mapping: f64,
         /// Whole call, ms.
         ms_total: f64,
-        /// Thread CPU time of ORB extraction, ms.
+        /// Thread CPU time of ORB extraction, ms. CPU time does not include waiting for a core,
+        /// so on a loaded machine it estimates what the stage would take on an idle one.
         cpu_ms_extract: f64,
         /// Thread CPU time of synchronous local mapping, ms.
         cpu_ms_mapping: f64,
-        /// Thread CPU time of the whole call, ms.
+        /// Thread CPU time of the whole call, ms (as for `cpu_ms_extract`, without the waits).
         cpu_ms_total: f64,
     }
 
@@ -430,6 +431,21 @@ mod bridge {
         matched: bool,
         /// Matched and kept by the pose optimisation.
         inlier: bool,
+    }
+
+    /// A map point as a viewer shows it.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct SlamMapPoint {
+        /// World position, metres.
+        x: f32,
+        /// ...
+        y: f32,
+        /// ...
+        z: f32,
+        /// Still under the geometric check: it steers neither pose nor bundle adjustment yet.
+        unverified: bool,
+        /// Keyframes that observe it.
+        observations: i32,
     }
 
     /// Counters of local mapping.
@@ -615,6 +631,10 @@ mod bridge {
         fn local_ba_records(self: &SlamSystem) -> Vec<LocalBaRecord>;
         /// The keypoints of the last frame given to `track` and what tracking made of each.
         fn last_frame_keypoints(self: &SlamSystem) -> Vec<TrackedKeypoint>;
+        /// The pose tracking gave the last frame (`tracked` false when it was not tracked).
+        fn last_frame_pose(self: &SlamSystem) -> SlamPose;
+        /// The map points now in the map, in id order.
+        fn map_points(self: &SlamSystem) -> Result<Vec<SlamMapPoint>>;
     }
 
     unsafe extern "C++" {

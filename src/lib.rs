@@ -2,8 +2,9 @@
 //!
 //! The root package is the facade: it re-exports the stage crates, owns the one `cxx` bridge to
 //! the C++ backend ([`ffi`], used only by its safe wrapper [`slam`]), the pipeline that ties the
-//! stages together ([`pipeline`]), the plots and the ghost measurement of dense maps against
-//! synthetic ground truth ([`ghosts`]).
+//! stages together ([`pipeline`]), the plots, the ghost measurement of dense maps against
+//! synthetic ground truth ([`ghosts`]) and, with the cargo feature `rerun`, the Rerun recording
+//! of a run (`viewer`).
 
 pub use rdh_bag as bag;
 pub use rdh_core as core;
@@ -16,3 +17,5 @@ pub mod ghosts;
 pub mod pipeline;
 pub mod plot;
 pub mod slam;
+#[cfg(feature = "rerun")]
+pub mod viewer;

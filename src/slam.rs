@@ -40,7 +40,7 @@ pub use pose::{
     PoseObservation, PoseOptimSettings,
 };
 pub use system::{
-    FrameStats, LocalBaRecord, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint,
+    FrameStats, LocalBaRecord, MapPoint, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint,
     TrackingMethod, TrackingState, DEFAULT_BASELINE_M, DEFAULT_TH_DEPTH,
 };
 // Loop closing.

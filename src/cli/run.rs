@@ -113,10 +113,25 @@ pub struct RunArgs {
     /// end the run (the input or its calibration is wrong, not damaged).
     #[arg(long, value_enum, default_value = "skip", value_name = "WHAT")]
     pub on_bad_frame: OnBadFrame,
+    /// Record the run for the Rerun viewer into FILE (an .rrd, written when the run ends; open
+    /// it with `rerun FILE`): per frame the pose, the tracker's pinhole, the registered colour,
+    /// depth and thermal images, the person mask, the keypoints and the tracking state; per
+    /// keyframe the keyframes and map points; at the end the trajectory, the ground truth (when
+    /// the sequence has groundtruth.txt) and the dense cloud. See docs/viewer.md.
+    #[arg(long, value_name = "FILE", conflicts_with = "rerun_connect")]
+    pub rerun: Option<PathBuf>,
+    /// Stream the same recording to a running Rerun viewer (start one with `rerun`); ADDR is
+    /// its gRPC URL.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1,
+          default_missing_value = VIEWER_ADDRESS)]
+    pub rerun_connect: Option<String>,
     /// Topics of a bag input.
     #[command(flatten)]
     pub topics: super::bag::TopicArgs,
 }
+
+/// The address `--rerun-connect` takes without a value: the viewer's default.
+const VIEWER_ADDRESS: &str = "rerun+http://127.0.0.1:9876/proxy";
 
 /// `--on-bad-frame` values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -127,11 +142,13 @@ pub enum OnBadFrame {
     Stop,
 }
 
-/// Where a run's progress and skipped-frame warnings go.
+/// Where a run's progress and skipped-frame warnings go, and its recording when asked for.
 struct Reporter {
     progress: Progress,
     /// Skipped frames warned about one by one; later ones are only counted.
     warned: usize,
+    #[cfg(feature = "rerun")]
+    recorder: Option<rdhslam::viewer::RunRecorder>,
 }
 
 /// Skipped frames named one by one; after that, run.json has them.
@@ -156,6 +173,45 @@ impl RunObserver for Reporter {
                 .println("rdhslam: warning: further skipped frames are listed in run.json only");
         }
     }
+
+    #[cfg(feature = "rerun")]
+    fn run_started(&mut self, rig: &rdhslam::core::Rig) -> Result<()> {
+        match &mut self.recorder {
+            Some(r) => r.run_started(rig),
+            None => Ok(()),
+        }
+    }
+
+    #[cfg(feature = "rerun")]
+    fn frame_tracked(&mut self, frame: &rdhslam::pipeline::TrackedFrame<'_>) -> Result<()> {
+        match &mut self.recorder {
+            Some(r) => r.frame_tracked(frame),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The recorder `--rerun` / `--rerun-connect` ask for.
+#[cfg(feature = "rerun")]
+fn recorder(args: &RunArgs) -> Result<Option<rdhslam::viewer::RunRecorder>> {
+    use rdhslam::viewer::{RecordingSink, RunRecorder};
+    let sink = match (&args.rerun, &args.rerun_connect) {
+        (Some(file), _) => RecordingSink::File(file.clone()),
+        (None, Some(address)) => RecordingSink::Viewer(address.clone()),
+        (None, None) => return Ok(None),
+    };
+    Ok(Some(RunRecorder::new(&sink, &args.sequence)?))
+}
+
+#[cfg(not(feature = "rerun"))]
+fn check_no_recording(args: &RunArgs) -> Result<()> {
+    if args.rerun.is_some() || args.rerun_connect.is_some() {
+        bail!(
+            "this rdhslam was built without the `rerun` feature, so --rerun and \
+             --rerun-connect are not available (build with `cargo build --release`)"
+        );
+    }
+    Ok(())
 }
 
 /// `--map-insertion` values.
@@ -219,15 +275,31 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
         },
         stop: Some(super::signals::install()?),
     };
+    #[cfg(not(feature = "rerun"))]
+    check_no_recording(args)?;
     let mut reporter = Reporter {
         progress: Progress::new("tracking", "frames", 0, quiet),
         warned: 0,
+        #[cfg(feature = "rerun")]
+        recorder: recorder(args)?,
     };
     let start = std::time::Instant::now();
     let mut output = run_pipeline(&config, &mut reporter)?;
     reporter.progress.finish();
     let wall = start.elapsed().as_secs_f64();
     report::write_outputs(&args.out, &config, &mut output, wall)?;
+    #[cfg(feature = "rerun")]
+    if let Some(recorder) = reporter.recorder.take() {
+        if let Some(path) = recorder.finish(&output, &args.sequence)? {
+            if !quiet {
+                println!(
+                    "wrote {} (open it with `rerun {}`)",
+                    path.display(),
+                    path.display()
+                );
+            }
+        }
+    }
     let warnings = report::warnings(&config, &output);
     if !output.camera_trajectory.is_empty() {
         for warning in &warnings {

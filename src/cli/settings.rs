@@ -1,4 +1,6 @@
-//! `rdhslam settings defaults`: the default settings file. `rdhslam settings import`: an ORB-SLAM2 or ORB-SLAM3 RGB-D settings file (OpenCV FileStorage
+//! `rdhslam settings defaults`: the default settings file.
+//!
+//! `rdhslam settings import`: an ORB-SLAM2 or ORB-SLAM3 RGB-D settings file (OpenCV FileStorage
 //! YAML, e.g. ORB-SLAM2's `Examples/RGB-D/TUM1.yaml`) as rdhslam's two files: the rig
 //! (`calibration.yaml`, one camera: ORB-SLAM's RGB-D input is depth registered to colour) and
 //! the algorithm's settings (`settings.yaml`, the defaults with ORB-SLAM's values where rdhslam

@@ -174,6 +174,27 @@ pub trait RunObserver {
     fn frame_done(&mut self, done: usize, total: usize);
     /// A frame was left out.
     fn frame_skipped(&mut self, _frame: &SkippedFrame) {}
+    /// The rig is known and no frame is tracked yet; an error ends the run.
+    fn run_started(&mut self, _rig: &Rig) -> Result<()> {
+        Ok(())
+    }
+    /// A frame has been tracked (called before [`RunObserver::frame_done`]); an error ends the
+    /// run.
+    fn frame_tracked(&mut self, _frame: &TrackedFrame<'_>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// A frame just tracked, as an observer sees it.
+pub struct TrackedFrame<'a> {
+    /// Index in the associated sequence.
+    pub index: usize,
+    /// What the tracker was given.
+    pub prepared: &'a PreparedFrame,
+    /// What it made of it.
+    pub stats: &'a FrameStats,
+    /// The system, for the frame's pose, keypoints and the map.
+    pub slam: &'a SlamSystem,
 }
 
 impl<F: FnMut(usize, usize)> RunObserver for F {
@@ -279,6 +300,7 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
     let camera = pinhole(&rig);
     let (width, height) = (rig.depth.width, rig.depth.height);
     let mut slam = new_slam_system(config, &rig)?;
+    observer.run_started(&rig)?;
     let mut dense_worker = match &config.dense {
         Some(settings) => Some(DenseWorker::spawn(
             DenseMapper::new(settings.clone(), camera, width, height)?,
@@ -390,6 +412,14 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
                     &config.settings.orb,
                 )?);
             }
+            observer
+                .frame_tracked(&TrackedFrame {
+                    index,
+                    prepared: &frame,
+                    stats: &stats,
+                    slam: &slam,
+                })
+                .with_context(|| format!("observing frame {index}"))?;
             frames.push(FrameRecord {
                 index,
                 timestamp: frame.timestamp,
@@ -544,6 +574,21 @@ impl PreparedFrame {
     /// Pixels marked as people.
     pub fn person_pixels(&self) -> usize {
         self.input.person_pixels
+    }
+
+    /// The tracker's grey image (undistorted, the depth frame's pinhole), row-major.
+    pub fn tracker_gray(&self) -> &[u8] {
+        &self.input.gray
+    }
+
+    /// The tracker's depth in metres (undistorted), 0 = none.
+    pub fn tracker_depth(&self) -> &[f32] {
+        &self.input.depth
+    }
+
+    /// The tracker's feature mask (undistorted): `MaskValue` per pixel.
+    pub fn feature_mask(&self) -> &[u8] {
+        &self.input.mask
     }
 
     /// How long reading, registration, masking and undistortion took.

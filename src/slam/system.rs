@@ -20,6 +20,17 @@ use super::SlamError;
 use crate::ffi;
 use rdh_core::{StampedPose, Trajectory};
 
+/// A map point as a viewer shows it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapPoint {
+    /// World position, metres.
+    pub position: [f32; 3],
+    /// Still under the geometric check: it steers neither pose nor bundle adjustment yet.
+    pub unverified: bool,
+    /// Keyframes that observe it.
+    pub observations: u32,
+}
+
 /// Settings of the core; defaults are ORB-SLAM2's RGB-D ones (see the settings file docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SlamSettings {
@@ -137,21 +148,26 @@ impl TrackingMethod {
 
 // By name, as a Rust enum would be; a value outside the declared ones (which the compile-time
 // check of the bridge against the C++ enum rules out) is written as its number, not renamed.
+fn serialize_code<S: serde::Serializer>(
+    name: Option<&str>,
+    repr: u8,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match name {
+        Some(name) => s.serialize_str(name),
+        None => s.serialize_u8(repr),
+    }
+}
+
 impl serde::Serialize for TrackingState {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self.name() {
-            Some(name) => s.serialize_str(name),
-            None => s.serialize_u8(self.repr),
-        }
+        serialize_code(self.name(), self.repr, s)
     }
 }
 
 impl serde::Serialize for TrackingMethod {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self.name() {
-            Some(name) => s.serialize_str(name),
-            None => s.serialize_u8(self.repr),
-        }
+        serialize_code(self.name(), self.repr, s)
     }
 }
 
@@ -329,6 +345,30 @@ impl SlamSystem {
                 inlier: k.inlier,
             })
             .collect()
+    }
+
+    /// The pose tracking gave the last frame handed to [`Self::track`], camera to world, before
+    /// any later optimisation moves it; `None` when that frame was not tracked.
+    pub fn last_frame_pose(&self) -> Option<StampedPose> {
+        let p = self.inner.last_frame_pose();
+        p.tracked.then(|| StampedPose {
+            timestamp: p.timestamp,
+            world_from_cam: from_vector(&p.cam_from_world).inverse(),
+        })
+    }
+
+    /// The map points now in the map, in id order. Errors: the copy could not be made.
+    pub fn map_points(&self) -> Result<Vec<MapPoint>, SlamError> {
+        Ok(self
+            .inner
+            .map_points()?
+            .iter()
+            .map(|p| MapPoint {
+                position: [p.x, p.y, p.z],
+                unverified: p.unverified,
+                observations: u32::try_from(p.observations).unwrap_or(0),
+            })
+            .collect())
     }
 
     /// Local mapping counters so far.

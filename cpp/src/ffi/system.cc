@@ -105,6 +105,21 @@ rust::Vec<TrackedKeypoint> SlamSystem::last_frame_keypoints() const {
   return out;
 }
 
+SlamPose SlamSystem::last_frame_pose() const { return to_pose(impl_->last_frame_pose()); }
+
+rust::Vec<SlamMapPoint> SlamSystem::map_points() const {
+  return guarded("SlamSystem::map_points", [&] {
+    rust::Vec<SlamMapPoint> out;
+    const auto points = impl_->map_points();
+    out.reserve(points.size());
+    for (const auto& p : points) {
+      out.push_back(SlamMapPoint{p.position.x(), p.position.y(), p.position.z(), p.unverified,
+                                 p.observations});
+    }
+    return out;
+  });
+}
+
 MappingCounters SlamSystem::mapping_counters() const {
   const auto& s = impl_->mapping_stats();
   MappingCounters out;

@@ -118,6 +118,30 @@ std::vector<KeypointUse> System::last_frame_keypoints() const {
   return out;
 }
 
+TrajectoryPose System::last_frame_pose() const {
+  // The current frame belongs to the tracker, which only the caller's thread runs.
+  const tracking::Frame& f = tracker_.current_frame();
+  TrajectoryPose p;
+  p.timestamp = f.timestamp;
+  p.tracked = tracker_.state() == tracking::TrackingState::Ok;
+  if (p.tracked) p.cam_from_world = f.cam_from_world;
+  return p;
+}
+
+std::vector<MapPointView> System::map_points() const {
+  std::lock_guard<std::mutex> lock(map_mutex_);
+  std::vector<MapPointView> out;
+  out.reserve(map_.points().size());
+  for (const auto& [id, point] : map_.points()) {
+    MapPointView v;
+    v.position = point.position.cast<float>();
+    v.unverified = point.unverified;
+    v.observations = static_cast<int>(point.observations.size());
+    out.push_back(v);
+  }
+  return out;
+}
+
 mapping::MappingStats System::mapping_stats() const {
   std::lock_guard<std::mutex> lock(map_mutex_);
   return mapping_.stats();

@@ -19,6 +19,7 @@ struct SlamPose;
 struct MappingCounters;
 struct LocalBaRecord;
 struct TrackedKeypoint;
+struct SlamMapPoint;
 class Vocabulary;
 
 /// The opaque system.
@@ -38,6 +39,8 @@ class SlamSystem {
   MappingCounters mapping_counters() const;
   rust::Vec<LocalBaRecord> local_ba_records() const;
   rust::Vec<TrackedKeypoint> last_frame_keypoints() const;
+  SlamPose last_frame_pose() const;
+  rust::Vec<SlamMapPoint> map_points() const;
   // Map files (system_map_io.cc).
   rust::Vec<std::uint8_t> save_map();
   void load_map(rust::Slice<const std::uint8_t> bytes, rust::Str name, bool keep_mapping);

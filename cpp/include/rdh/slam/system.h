@@ -15,6 +15,7 @@
 #include "rdh/slam/settings.h"
 #include "rdh/tracking/tracker.h"
 
+#include <Eigen/Core>
 #include <opencv2/core.hpp>
 
 #include <atomic>
@@ -48,6 +49,15 @@ struct KeypointUse {
   bool inlier = false;
 };
 
+/// A map point as a viewer shows it.
+struct MapPointView {
+  Eigen::Vector3f position = Eigen::Vector3f::Zero();
+  /// Still under the geometric check (map.h): it steers nothing yet.
+  bool unverified = false;
+  /// Keyframes that observe it.
+  int observations = 0;
+};
+
 /// The system.
 class System {
  public:
@@ -70,6 +80,11 @@ class System {
 
   /// The keypoints of the last frame given to track() and what tracking made of each.
   std::vector<KeypointUse> last_frame_keypoints() const;
+  /// The pose tracking gave the last frame given to track() (before any later optimisation);
+  /// `tracked` is false when that frame was not tracked.
+  TrajectoryPose last_frame_pose() const;
+  /// The map points now in the map, in id order.
+  std::vector<MapPointView> map_points() const;
 
   /// Every frame given to track(), with its latest pose when it was tracked.
   std::vector<TrajectoryPose> camera_trajectory() const;

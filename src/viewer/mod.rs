@@ -1,0 +1,156 @@
+//! A Rerun recording of a run (cargo feature `rerun`): what each frame looked like to the
+//! tracker and what it made of it, the map as it grew, and at the end the trajectories and the
+//! dense cloud. A file opens later in the Rerun viewer (`rerun FILE.rrd`); a stream goes to a
+//! viewer that is already running.
+//!
+//! Entities (timelines `frame`, the sequence index, and `time`, the depth timestamp):
+//! - `world/camera`: the tracked pose (camera to world); `world/camera/image`: the pinhole the
+//!   tracker uses (undistorted depth camera), with the images below it in that camera:
+//!   `colour` (registered colour, JPEG), `depth` (millimetre PNG), `thermal` (registered
+//!   thermal, JPEG), `mask` (segmentation: person / unknown / static, the values of
+//!   [`crate::ffi::MaskValue`]), `keypoints/inliers`, `keypoints/outliers` (matched, rejected
+//!   by the pose optimisation) and `keypoints/unmatched`;
+//! - `world/keyframes` (keyframe centres) and `world/map_points` (verified green, unverified
+//!   orange), logged at each new keyframe;
+//! - `tracking/log` (state and method per frame), `tracking/features`, `tracking/inliers`,
+//!   `tracking/person_share`;
+//! - at the end, static: `world/trajectory/estimate`, `world/trajectory/ground_truth` (the
+//!   sequence's groundtruth.txt moved onto the estimate, SE(3) as `evo_ape -a` aligns) and
+//!   `world/dense_map`.
+
+mod blueprint;
+mod encode;
+mod frame;
+mod summary;
+
+use crate::pipeline::undistort::Undistorter;
+use crate::pipeline::{RunObserver, RunOutput, TrackedFrame};
+use anyhow::{Context, Result};
+use rdh_core::atomic::{commit_temporary, temporary_sibling};
+use rdh_core::Rig;
+use std::path::{Path, PathBuf};
+
+/// Where a recording goes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RecordingSink {
+    /// An `.rrd` file, written atomically when the run ends.
+    File(PathBuf),
+    /// A running viewer at this gRPC address (a viewer started with `rerun` listens at
+    /// `rerun+http://127.0.0.1:9876/proxy`).
+    Viewer(String),
+}
+
+/// Logs a run to Rerun; hand it to [`crate::pipeline::run`] as (part of) the observer, then
+/// call [`RunRecorder::finish`] with the output.
+pub struct RunRecorder {
+    stream: rerun::RecordingStream,
+    /// The file being written and where it goes when the run ends.
+    file: Option<(PathBuf, PathBuf)>,
+    undistorter: Option<Undistorter>,
+    size: [u32; 2],
+}
+
+impl std::fmt::Debug for RunRecorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunRecorder")
+            .field("file", &self.file)
+            .field("size", &self.size)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RunRecorder {
+    /// Start a recording named after `sequence`. Errors: the file's folder cannot be written,
+    /// or the address is not a Rerun gRPC URL.
+    pub fn new(sink: &RecordingSink, sequence: &Path) -> Result<Self> {
+        let name = sequence
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "rdhslam".to_owned());
+        let builder = rerun::RecordingStreamBuilder::new("rdhslam")
+            .recording_name(name)
+            .with_blueprint(blueprint::layout());
+        let (stream, file) = match sink {
+            RecordingSink::File(path) => {
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                }
+                let temporary = temporary_sibling(path);
+                let stream = builder
+                    .save(&temporary)
+                    .with_context(|| format!("starting the recording {}", path.display()))?;
+                (stream, Some((temporary, path.clone())))
+            }
+            RecordingSink::Viewer(address) => (
+                builder
+                    .connect_grpc_opts(address.clone())
+                    .with_context(|| format!("connecting to the Rerun viewer at {address}"))?,
+                None,
+            ),
+        };
+        Ok(Self {
+            stream,
+            file,
+            undistorter: None,
+            size: [0, 0],
+        })
+    }
+
+    /// Log the end of the run (trajectories, ground truth when `sequence` has one, the dense
+    /// cloud), flush, and move the file into place. Returns the file written, if any.
+    pub fn finish(mut self, output: &RunOutput, sequence: &Path) -> Result<Option<PathBuf>> {
+        summary::log_run_end(&self.stream, output, sequence)?;
+        self.stream
+            .flush_blocking()
+            .context("writing the Rerun recording")?;
+        // Dropping the last handle closes the file.
+        drop(std::mem::replace(
+            &mut self.stream,
+            rerun::RecordingStream::disabled(),
+        ));
+        match self.file.take() {
+            Some((temporary, path)) => {
+                commit_temporary(&temporary, &path)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                Ok(Some(path))
+            }
+            None => Ok(None),
+        }
+    }
+}
+
+impl Drop for RunRecorder {
+    fn drop(&mut self) {
+        // A run that ended in an error leaves no half-written recording behind.
+        if let Some((temporary, _)) = &self.file {
+            if temporary.exists() {
+                self.stream.disconnect();
+                let _ = std::fs::remove_file(temporary);
+            }
+        }
+    }
+}
+
+impl RunObserver for RunRecorder {
+    fn frame_done(&mut self, _done: usize, _total: usize) {}
+
+    fn run_started(&mut self, rig: &Rig) -> Result<()> {
+        let size = |v: usize| u32::try_from(v).context("image size beyond u32");
+        self.size = [size(rig.depth.width)?, size(rig.depth.height)?];
+        self.undistorter = Some(Undistorter::new(&rig.depth)?);
+        frame::log_camera(&self.stream, rig, self.size)
+    }
+
+    fn frame_tracked(&mut self, tracked: &TrackedFrame<'_>) -> Result<()> {
+        let undistorter = self
+            .undistorter
+            .as_ref()
+            .context("internal: a frame before the run started")?;
+        frame::log_frame(&self.stream, tracked, undistorter, self.size)?;
+        if tracked.stats.keyframe {
+            frame::log_map(&self.stream, tracked.slam)?;
+        }
+        Ok(())
+    }
+}
