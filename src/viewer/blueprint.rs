@@ -2,9 +2,10 @@
 //! counters and log below them.
 
 use super::frame::IMAGE;
+use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Grid, Horizontal, Spatial2DView, Spatial3DView, TextLogView,
-    TimePanel, TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel, Spatial2DView,
+    Spatial3DView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
 /// The default layout.
@@ -15,15 +16,18 @@ pub fn layout() -> Blueprint {
             .with_contents(layers.iter().map(|l| format!("$origin/{l}")))
             .into()
     };
-    let images = Grid::new([
+    let images = Vertical::new([
         image(
             "colour: keypoints, person mask",
             &["colour", "mask", "keypoints/**"],
         ),
-        image("thermal", &["thermal", "mask"]),
-        image("depth", &["depth"]),
+        Horizontal::new([
+            image("thermal", &["thermal", "mask"]),
+            image("depth", &["depth"]),
+        ])
+        .into(),
     ])
-    .with_grid_columns(2);
+    .with_row_shares([0.6, 0.4]);
     let map = Spatial3DView::new("map")
         .with_origin("world")
         .with_contents([
@@ -49,5 +53,14 @@ pub fn layout() -> Blueprint {
         ])
         .with_column_shares([0.5, 0.5]),
     )
-    .with_time_panel(TimePanel::new().with_timeline("frame"))
+    // Following: a live stream shows the newest frame, a file opens at its last frame (the
+    // finished map); play or scrub from there.
+    // The views get the window; the entity tree and the selection are a click away.
+    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+    .with_time_panel(
+        TimePanel::new()
+            .with_timeline("frame")
+            .with_play_state(PlayState::Following),
+    )
 }

@@ -56,7 +56,7 @@ pub fn log_camera(stream: &rerun::RecordingStream, rig: &Rig, size: [u32; 2]) ->
             class(
                 MaskValue::Unknown,
                 "unknown (outside the thermal view)",
-                [255, 200, 0, 110],
+                [255, 200, 0, 60],
             ),
             class(MaskValue::Person, "person", [230, 30, 30, 150]),
         ]),
