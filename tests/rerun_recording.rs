@@ -233,3 +233,88 @@ fn a_run_that_tracks_nothing_still_leaves_a_whole_recording() {
         "temporary files left: {names:?}"
     );
 }
+
+/// A process that is killed when the test ends, however it ends.
+struct Server(std::process::Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The viewer's command line (`rerun`, from the same venv as the SDK).
+fn rerun_cli() -> PathBuf {
+    python().with_file_name("rerun")
+}
+
+#[test]
+fn streaming_to_a_viewer_delivers_the_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    synth(&seq, "walking_xyz", FRAMES, &[]);
+    // A free port for the receiving end: Rerun's own server, saving what it receives.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let saved = dir.path().join("received.rrd");
+    let mut server = Server(
+        Command::new(rerun_cli())
+            .args(["--port", &port.to_string(), "--save"])
+            .arg(&saved)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let listening = (0..300).any(|_| {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        std::net::TcpStream::connect(("127.0.0.1", port)).is_ok()
+    });
+    assert!(listening, "the Rerun server never listened on {port}");
+    let out = dir.path().join("out");
+    let address = format!("rerun+http://127.0.0.1:{port}/proxy");
+    rdhslam(&[
+        "run",
+        seq.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--deterministic",
+        "--no-map",
+        "--feature-strip",
+        "0",
+        "--rerun-connect",
+        &address,
+        "-q",
+    ]);
+    // The server writes what it received when it is interrupted.
+    let stopped = Command::new("kill")
+        .args(["-INT", &server.0.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(stopped.success());
+    let _ = server.0.wait();
+    let c = counts(&saved);
+    let report = run_json(&out);
+    let ok = report["per_frame"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["slam"]["state"] == "Ok")
+        .count();
+    assert_eq!(
+        per_frame(&c, "/world/camera", "Transform3D:translation").len(),
+        ok
+    );
+    assert_eq!(
+        per_frame(&c, "/world/camera/image/colour", "EncodedImage:blob").len(),
+        FRAMES
+    );
+    assert_eq!(
+        static_count(&c, "/world/trajectory/estimate", "LineStrips3D:strips"),
+        1,
+        "the end of the run arrives too"
+    );
+}
