@@ -250,7 +250,25 @@ pub struct LocalBaRecord {
     pub discarded: bool,
 }
 
-/// The SLAM core.
+/// The SLAM core: hand it undistorted grey + depth frames in order; it keeps the map and the
+/// trajectory. A whole run from a sequence folder is `examples/track_folder.rs`.
+///
+/// ```
+/// use rdhslam::slam::{Pinhole, SlamSettings, SlamSystem, TrackingState};
+///
+/// let camera = Pinhole { fx: 365.0, fy: 365.0, cx: 256.0, cy: 212.0 };
+/// let settings = SlamSettings::for_camera(camera, 512, 424);
+/// let mut slam = SlamSystem::new(&settings)?;
+/// // A blank frame has no keypoints: the map cannot start from it.
+/// let (grey, depth) = (vec![128u8; 512 * 424], vec![0.0f32; 512 * 424]);
+/// let stats = slam.track(&grey, &depth, None, 0.0)?;
+/// assert_eq!(stats.state, TrackingState::NotInitialized);
+/// assert_eq!(stats.n_features, 0);
+/// assert!(slam.last_frame_pose().is_none());
+/// // A frame of the wrong size is an error, not a crash.
+/// assert!(slam.track(&grey[..100], &depth, None, 0.1).is_err());
+/// # Ok::<(), rdhslam::slam::SlamError>(())
+/// ```
 pub struct SlamSystem {
     /// Never null: set from a successful `new_slam_system`. (`pub(super)`: the map-file
     /// methods live in `map_file.rs`.)

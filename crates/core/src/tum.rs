@@ -1,6 +1,25 @@
 //! TUM trajectory files: one pose per line, `timestamp tx ty tz qx qy qz qw`, camera-to-world,
 //! metres and seconds; `#` starts a comment line. This is what evo, the TUM benchmark tools and
 //! ORB-SLAM2's `CameraTrajectory.txt` use.
+//!
+//! ```
+//! use rdh_core::tum::{format_tum, parse_tum};
+//! use std::path::Path;
+//!
+//! let text = "# timestamp tx ty tz qx qy qz qw\n\
+//!             1.0 0.5 0 0 0 0 0 1\n\
+//!             1.1 0.6 0 0 0 0 0.7071068 0.7071068\n";
+//! let trajectory = parse_tum(text, Path::new("example.txt"))?;
+//! assert_eq!(trajectory.len(), 2);
+//! assert!((trajectory.poses[1].position().x - 0.6).abs() < 1e-12);
+//! // Written back, it reads as the same poses.
+//! let again = parse_tum(&format_tum(&trajectory), Path::new("again.txt"))?;
+//! assert!((again.poses[1].world_from_cam.rotation.angle() - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+//! // A line with a missing value names the file and the line.
+//! let error = parse_tum("1.0 0 0 0 0 0 1\n", Path::new("short.txt")).unwrap_err();
+//! assert!(error.to_string().contains("short.txt"), "{error}");
+//! # Ok::<(), rdh_core::CoreError>(())
+//! ```
 
 use crate::atomic::write_atomic;
 use crate::error::{CoreError, Result};

@@ -17,6 +17,47 @@
 //! Assumptions, as in evo: timestamps of both trajectories are on the same clock up to a known
 //! constant offset; the association snaps to existing poses (no interpolation); alignment uses
 //! positions only. All result types serialise with serde (the CLI writes them to `eval.json`).
+//!
+//! ```
+//! use nalgebra::{Isometry3, Vector3};
+//! use rdh_core::{StampedPose, Trajectory};
+//! use rdh_eval::{ape, AlignMode, ApeOptions};
+//!
+//! // A reference on a curve in the floor plane, and an estimate that is the same path in
+//! // another world frame with every other pose 1 cm too high.
+//! let reference = Trajectory::new(
+//!     (0..10)
+//!         .map(|i| {
+//!             let t = f64::from(i);
+//!             StampedPose {
+//!                 timestamp: 0.1 * t,
+//!                 world_from_cam: Isometry3::translation(0.1 * t, 0.02 * t * t, 0.0),
+//!             }
+//!         })
+//!         .collect(),
+//! );
+//! let other_world = Isometry3::new(Vector3::new(1.0, 2.0, 0.5), Vector3::new(0.0, 0.0, 0.3));
+//! let estimate = Trajectory::new(
+//!     reference
+//!         .poses
+//!         .iter()
+//!         .enumerate()
+//!         .map(|(i, p)| StampedPose {
+//!             timestamp: p.timestamp,
+//!             world_from_cam: other_world
+//!                 * Isometry3::translation(0.0, 0.0, 0.01 * (i % 2) as f64)
+//!                 * p.world_from_cam,
+//!         })
+//!         .collect(),
+//! );
+//! // As `evo_ape tum REF EST -a`: associate, align SE(3), position error.
+//! let options = ApeOptions { align: AlignMode::Se3, ..ApeOptions::default() };
+//! let result = ape(&reference, &estimate, &options)?;
+//! assert_eq!(result.num_associated, 10);
+//! // The frame change vanishes; the alignment takes the mean height, leaving ±5 mm.
+//! assert!((result.stats.rmse - 0.005).abs() < 2e-4, "{}", result.stats.rmse);
+//! # Ok::<(), rdh_eval::EvalError>(())
+//! ```
 
 pub mod align;
 pub mod ape;
