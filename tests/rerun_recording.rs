@@ -318,3 +318,34 @@ fn streaming_to_a_viewer_delivers_the_frames() {
         "the end of the run arrives too"
     );
 }
+
+#[test]
+fn streaming_without_a_viewer_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("seq");
+    synth(&seq, "walking_xyz", 2, &[]);
+    // A port nothing listens on: bound, then released.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let address = format!("rerun+http://127.0.0.1:{port}/proxy");
+    for (to, says) in [
+        (address.as_str(), "no Rerun viewer listens at"),
+        ("http://127.0.0.1:9876", "is not a Rerun viewer address"),
+    ] {
+        let o = Command::new(common::BIN)
+            .args(["run", seq.to_str().unwrap()])
+            .arg(dir.path().join("out"))
+            .args(["--no-map", "--rerun-connect", to, "-q"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success());
+        assert!(
+            stderr.contains(says) && stderr.contains(to),
+            "{to}: {stderr}"
+        );
+    }
+}

@@ -82,12 +82,16 @@ impl RunRecorder {
                     .with_context(|| format!("starting the recording {}", path.display()))?;
                 (stream, Some((temporary, path.clone())))
             }
-            RecordingSink::Viewer(address) => (
-                builder
-                    .connect_grpc_opts(address.clone())
-                    .with_context(|| format!("connecting to the Rerun viewer at {address}"))?,
-                None,
-            ),
+            RecordingSink::Viewer(address) => {
+                // The SDK would wait for a viewer that never comes; a run should say so at once.
+                check_listening(address)?;
+                (
+                    builder
+                        .connect_grpc_opts(address.clone())
+                        .with_context(|| format!("connecting to the Rerun viewer at {address}"))?,
+                    None,
+                )
+            }
         };
         Ok(Self {
             stream,
@@ -101,9 +105,12 @@ impl RunRecorder {
     /// cloud), flush, and move the file into place. Returns the file written, if any.
     pub fn finish(mut self, output: &RunOutput, sequence: &Path) -> Result<Option<PathBuf>> {
         summary::log_run_end(&self.stream, output, sequence)?;
-        self.stream
-            .flush_blocking()
-            .context("writing the Rerun recording")?;
+        match &self.file {
+            Some(_) => self.stream.flush_blocking(),
+            // A viewer that went away must not hold the run.
+            None => self.stream.flush_with_timeout(VIEWER_FLUSH_TIMEOUT),
+        }
+        .context("sending the end of the Rerun recording")?;
         // Dropping the last handle closes the file.
         drop(std::mem::replace(
             &mut self.stream,
@@ -117,6 +124,45 @@ impl RunRecorder {
             }
             None => Ok(None),
         }
+    }
+}
+
+/// How long the end of a run waits for a viewer to take what is still in flight.
+const VIEWER_FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// An error unless something listens at the host and port of a Rerun gRPC URL
+/// (`rerun+http://HOST:PORT/...`).
+fn check_listening(address: &str) -> Result<()> {
+    use std::net::{TcpStream, ToSocketAddrs};
+    let bad = || {
+        anyhow::anyhow!(
+            "`{address}` is not a Rerun viewer address (like rerun+http://127.0.0.1:9876/proxy)"
+        )
+    };
+    let rest = ["rerun+http://", "rerun+https://", "rerun://"]
+        .iter()
+        .find_map(|scheme| address.strip_prefix(scheme))
+        .ok_or_else(bad)?;
+    let authority = rest
+        .split('/')
+        .next()
+        .filter(|a| a.contains(':'))
+        .ok_or_else(bad)?;
+    let endpoints: Vec<_> = authority
+        .to_socket_addrs()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", bad()))?
+        .collect();
+    let timeout = std::time::Duration::from_secs(3);
+    if endpoints
+        .iter()
+        .any(|e| TcpStream::connect_timeout(e, timeout).is_ok())
+    {
+        Ok(())
+    } else {
+        anyhow::bail!(
+            "no Rerun viewer listens at {address} (start one with `rerun`, or record to a file \
+             with --rerun FILE.rrd)"
+        )
     }
 }
 
