@@ -155,6 +155,9 @@ fn main() {
         .include("cpp/include")
         .std("c++17")
         .opt_level(2)
+        // No debug info in any profile (the sanitiser build below adds it): with it, every test
+        // binary carried ~80 MB of DWARF for the core, and compiling and linking it is slower.
+        .debug(false)
         .warnings(false)
         .extra_warnings(false)
         .flag("-Wall")

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{ate, rdhslam, run_json, synth, BIN};
+use common::{ate, rdhslam, rendered, run_json, BIN};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -78,8 +78,7 @@ fn fixture() -> &'static Fixture {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("bag-e2e");
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        let seq = dir.join("seq");
-        synth(&seq, "walking_xyz", FRAMES, &["--scale", SCALE]);
+        let seq = rendered("walking_xyz", FRAMES, &["--scale", SCALE]);
         let folder_run = dir.join("run-folder");
         run(&seq, &folder_run, &[]);
         Fixture {
@@ -653,9 +652,8 @@ fn radiometric_mono16_thermal_gives_the_folder_trajectory_and_needs_the_declared
     let f = fixture();
     let dir = f.dir.join("radiometric");
     let _ = std::fs::remove_dir_all(&dir);
-    let seq = dir.join("seq");
-    synth(
-        &seq,
+    std::fs::create_dir_all(&dir).unwrap();
+    let seq = rendered(
         "walking_xyz",
         40,
         &["--scale", SCALE, "--thermal", "radiometric16"],

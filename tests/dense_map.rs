@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::{rdhslam, run_json, synth, BIN};
+use common::{rdhslam, rendered, run_json, BIN};
 use rdhslam::core::tum::read_tum;
 use rdhslam::eval::Alignment;
 use rdhslam::ghosts::point_grid::PointGrid;
@@ -177,9 +177,8 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
     // People walking 1-2 m from the camera; the wide-thermal rig sees all of them (with the
     // paper's narrow thermal view, people outside it are "unknown" and enter the map).
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("crowded");
+    let seq = rendered("crowded", 90, &["--rig", "wide_thermal"]);
     let s = seq.to_str().unwrap();
-    synth(&seq, "crowded", 90, &["--rig", "wide_thermal"]);
     let masked = dir.path().join("masked");
     let plain = dir.path().join("plain");
     rdhslam(&["run", s, masked.to_str().unwrap(), "--deterministic", "-q"]);
@@ -316,8 +315,7 @@ fn free_space_check_keeps_walkers_outside_the_thermal_view_out_of_the_map() {
     // it are "unknown" pixels, and only the free-space check (keyframes that see through
     // them) keeps them out of the dense map.
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("walking");
-    synth(&seq, "walking_xyz", 100, &["--rig", "paper"]);
+    let seq = rendered("walking_xyz", 100, &["--rig", "paper"]);
     let plain = dir.path().join("unchecked");
     rdhslam(&[
         "run",

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{rdhslam, synth};
+use common::{rdhslam, rendered};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -24,9 +24,8 @@ fn example_binary(name: &str) -> PathBuf {
 #[test]
 fn the_library_example_tracks_like_the_cli() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
     // Walkers on the paper rig: the thermal mask and the geometric check are on the path.
-    synth(&seq, "walking_xyz", 100, &["--rig", "paper"]);
+    let seq = rendered("walking_xyz", 100, &["--rig", "paper"]);
     let seq_arg = seq.to_str().unwrap();
     let out = dir.path().join("run");
     rdhslam(&[

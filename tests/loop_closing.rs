@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{ate, rdhslam_concurrently, run_json, synth};
+use common::{ate, rdhslam_concurrently, rendered, run_json};
 
 /// Frames of the rendered walk (30 fps).
 const FRAMES: usize = 600;
@@ -20,8 +20,7 @@ const SCALE: &str = "0.75";
 #[ignore = "renders 600 frames of the loop preset (270 CPU-s) and runs them twice: ~5 min"]
 fn loop_preset_loop_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("loop");
-    synth(&seq, "loop", FRAMES, &["--scale", SCALE]);
+    let seq = rendered("loop", FRAMES, &["--scale", SCALE]);
     let s = seq.to_str().unwrap();
     let (with, without) = (dir.path().join("with"), dir.path().join("without"));
     let common = ["--deterministic", "--no-map", "-q"];

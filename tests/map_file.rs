@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{ate, rdhslam, run_json, synth, BIN};
+use common::{ate, rdhslam, rendered, run_json, BIN};
 use rdhslam::core::Rig;
 use rdhslam::pipeline::settings::RunSettings;
 use rdhslam::slam::{Pinhole, SlamSettings, SlamSystem, TrainOptions, Vocabulary};
@@ -43,8 +43,7 @@ fn keyframes_made(run: &serde_json::Value) -> usize {
 fn saved_map_reloads_and_localises_within_10_percent_of_the_original_ate() {
     const FRAMES: usize = 100;
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("static");
-    synth(&seq, "static", FRAMES, &[]);
+    let seq = rendered("static", FRAMES, &[]);
     let maps = dir.path().join("maps");
     std::fs::create_dir_all(&maps).unwrap();
     let full_map = maps.join("full.rdhmap");
@@ -219,8 +218,7 @@ impl Loader {
 #[test]
 fn damaged_foreign_or_mismatching_map_files_are_refused_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("static");
-    synth(&seq, "static", 12, &[]);
+    let seq = rendered("static", 12, &[]);
     let map = dir.path().join("map.rdhmap");
     run(
         &seq,

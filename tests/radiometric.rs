@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{ate, rdhslam, run_json, synth, BIN};
+use common::{ate, rdhslam, rendered, run_json, BIN};
 use std::path::Path;
 use std::process::Command;
 
@@ -33,10 +33,8 @@ fn run(seq: &Path, out: &Path) -> (f64, usize, f64) {
 #[test]
 fn radiometric_walking_xyz_tracks_like_the_8_bit_camera() {
     let dir = tempfile::tempdir().unwrap();
-    let (grey, radiometric) = (dir.path().join("grey"), dir.path().join("radiometric"));
-    synth(&grey, "walking_xyz", FRAMES, &["--room-temperature", "23"]);
-    synth(
-        &radiometric,
+    let grey = rendered("walking_xyz", FRAMES, &["--room-temperature", "23"]);
+    let radiometric = rendered(
         "walking_xyz",
         FRAMES,
         &["--room-temperature", "23", "--thermal", "radiometric16"],
@@ -61,9 +59,7 @@ fn radiometric_walking_xyz_tracks_like_the_8_bit_camera() {
 #[test]
 fn thermal_only_masks_radiometric_images_and_names_bad_input() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    synth(
-        &seq,
+    let seq = rendered(
         "walking_xyz",
         3,
         &[

@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{rdhslam, run_json, se3_ape, synth, BIN};
+use common::{rdhslam, rendered, run_json, se3_ape, BIN};
 use rdhslam::core::sequence::{write_depth_png, write_gray_png, write_rgb_png};
 use rdhslam::core::tum::{read_tum, write_tum};
 use rdhslam::core::{Image, StampedPose, Trajectory};
@@ -236,8 +236,7 @@ fn check_relocalisation(
 #[test]
 fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("static");
-    synth(&seq, "static", FRAMES, &["--fps", FPS]);
+    let seq = rendered("static", FRAMES, &["--fps", FPS]);
     // Every frame, 6 blank frames, then original frames 56..76 again: a jump back by 7-9 s.
     let mut plan: Vec<Option<usize>> = (0..GAP).map(Some).collect();
     plan.extend(std::iter::repeat_n(None, BACK - GAP));

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{rdhslam, run_json, synth};
+use common::{rdhslam, rendered, run_json, synth};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -69,8 +69,7 @@ fn static_count(counts: &Value, entity: &str, component: &str) -> u64 {
 #[test]
 fn recording_holds_what_run_json_reports() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    synth(&seq, "walking_xyz", FRAMES, &[]);
+    let seq = rendered("walking_xyz", FRAMES, &[]);
     let out = dir.path().join("out");
     let rrd = out.join("run.rrd");
     rdhslam(&[
@@ -252,8 +251,7 @@ fn rerun_cli() -> PathBuf {
 #[test]
 fn streaming_to_a_viewer_delivers_the_frames() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    synth(&seq, "walking_xyz", FRAMES, &[]);
+    let seq = rendered("walking_xyz", FRAMES, &[]);
     // A free port for the receiving end: Rerun's own server, saving what it receives.
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
@@ -322,8 +320,7 @@ fn streaming_to_a_viewer_delivers_the_frames() {
 #[test]
 fn streaming_without_a_viewer_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("seq");
-    synth(&seq, "walking_xyz", 2, &[]);
+    let seq = rendered("walking_xyz", 2, &[]);
     // A port nothing listens on: bound, then released.
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{ate, rdhslam, run_json, synth, BIN};
+use common::{ate, rdhslam, rendered, run_json, BIN};
 use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::{Distortion, PinholeCamera, Pose, Rig};
 use std::path::{Path, PathBuf};
@@ -40,8 +40,7 @@ fn person_share(out: &Path) -> f64 {
 #[test]
 fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("static");
-    synth(&seq, "static", FRAMES, &[]);
+    let seq = rendered("static", FRAMES, &[]);
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     rdhslam(&[
         "run",
@@ -95,12 +94,11 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
 }
 
 /// Renders `preset` (100 frames) with `rig`, runs it with and without the thermal mask and
-/// asserts the issue's walking criterion: every frame tracked, masked ATE ≤ 2.5 cm and at least
+/// asserts the walking criterion: every frame tracked, masked ATE ≤ 2.5 cm and at least
 /// 5x lower than without the mask.
 fn assert_walking_preset(preset: &str, rig: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join(preset);
-    synth(&seq, preset, FRAMES, &["--rig", rig]);
+    let seq = rendered(preset, FRAMES, &["--rig", rig]);
     let (m, nm, p, np, masked) = masked_and_plain_ate(&seq, dir.path());
     println!(
         "{preset} ({rig} rig): masked ATE {:.2} cm ({nm} frames, mask person share {:.1}%), \
@@ -159,8 +157,7 @@ fn walking_halfsphere_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
 #[test]
 fn walking_xyz_paper_rig_geometric_check_within_2_5_cm_and_better_than_trusting_unknown_pixels() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("walking_xyz");
-    synth(&seq, "walking_xyz", FRAMES, &["--rig", "paper"]);
+    let seq = rendered("walking_xyz", FRAMES, &["--rig", "paper"]);
     let (m, nm, u, nu, masked) = masked_and_plain_ate(&seq, dir.path());
     let settings = dir.path().join("static_unknown.yaml");
     let s = rdhslam::pipeline::settings::RunSettings {
@@ -207,8 +204,7 @@ fn crowded_people_near_the_camera_thermal_mask_within_2_5_cm_and_5x_better_than_
     // Four people walking 1-2 m in front of the camera cover about a third of the frame; the
     // wide-thermal rig sees all of them (the paper's narrow thermal view sees only the centre).
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("crowded");
-    synth(&seq, "crowded", 90, &["--rig", "wide_thermal"]);
+    let seq = rendered("crowded", 90, &["--rig", "wide_thermal"]);
     let (m, nm, u, nu, masked) = masked_and_plain_ate(&seq, dir.path());
     println!(
         "crowded (wide thermal): masked ATE {:.2} cm ({nm}/90 tracked, person share {:.1}%), \

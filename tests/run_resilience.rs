@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{ate, run_json, synth, BIN};
+use common::{ate, rendered, run_json, synth, BIN};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -25,8 +25,7 @@ fn clean() -> &'static (PathBuf, PathBuf) {
     CLEAN.get_or_init(|| {
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("run_resilience");
         let _ = std::fs::remove_dir_all(&dir);
-        let seq = dir.join("static");
-        synth(&seq, "static", RENDERED, &[]);
+        let seq = rendered("static", RENDERED, &[]);
         let out = dir.join("clean");
         first_frames(&seq, &out, FRAMES);
         (seq, out)

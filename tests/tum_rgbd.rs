@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{largest_pose_differences, rdhslam, run_json, synth, BIN};
+use common::{largest_pose_differences, rdhslam, rendered, run_json, BIN};
 use rdhslam::core::euroc::read_euroc;
 use rdhslam::core::kitti::{read_kitti, KittiTimes};
 use rdhslam::core::sequence::{read_depth_png, write_depth_png};
@@ -107,8 +107,7 @@ fn write_layouts(seq: &Path, plain: &Path, tum: &Path) -> std::path::PathBuf {
 #[test]
 fn tum_layout_with_associations_gives_the_plain_layouts_trajectory() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = dir.path().join("synth");
-    synth(&seq, "static", FRAMES, &[]);
+    let seq = rendered("static", FRAMES, &[]);
     let (plain, tum) = (dir.path().join("plain"), dir.path().join("tum"));
     let calibration = write_layouts(&seq, &plain, &tum);
     let (out_plain, out_tum) = (dir.path().join("out_plain"), dir.path().join("out_tum"));

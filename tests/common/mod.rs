@@ -83,18 +83,24 @@ pub fn rdhslam_concurrently(runs: &[&[&str]]) {
     }
 }
 
-/// Render `frames` frames of a synthetic preset into `dir` (`rdhslam synth`), plus `extra`
-/// arguments (a rig, a frame rate).
+/// The rendered sequence of `frames` frames of a synthetic preset (`rdhslam synth`), plus
+/// `extra` arguments (a rig, a frame rate), shared by every test that asks for the same render:
+/// read it, never write into it (damage a copy from `synth`).
 ///
 /// Rendering is most of an end-to-end test's CPU time, and several tests render the same
 /// sequence: a render is kept under the target folder, keyed by its arguments and by the CLI
-/// binary (a rebuilt binary renders afresh), and copied into `dir` for every later caller. A
-/// copy, not links: tests damage their sequences on purpose.
-pub fn synth(dir: &std::path::Path, preset: &str, frames: usize, extra: &[&str]) {
+/// binary (a rebuilt binary renders afresh). Sharing it, rather than copying it per test, keeps
+/// the disk a test run needs near the size of the renders (full-size colour is ~3.5 MB a frame).
+pub fn rendered(preset: &str, frames: usize, extra: &[&str]) -> std::path::PathBuf {
     let n = frames.to_string();
     let args: Vec<&str> = [&["--preset", preset, "--frames", &n][..], extra].concat();
-    let cached = synth_cache(&args);
-    copy_tree(&cached, dir);
+    synth_cache(&args)
+}
+
+/// A copy of the render of `rendered(preset, frames, extra)` in `dir`, for a test that damages
+/// its sequence on purpose.
+pub fn synth(dir: &std::path::Path, preset: &str, frames: usize, extra: &[&str]) {
+    copy_tree(&rendered(preset, frames, extra), dir);
 }
 
 /// The rendered sequence of `synth ARGS`, rendered on first use.

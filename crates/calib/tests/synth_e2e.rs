@@ -1,7 +1,7 @@
 //! End to end on a calibration set rendered by `rdh-synth` (the heated hollow chessboard seen
 //! by the IR, RGB and thermal cameras of the paper's rig, with the true rig in `truth.yaml` and
 //! the true corner pixels of every view): folders -> detection -> calibration -> files, checked
-//! against the thresholds with every parameter estimated from the images.
+//! against the stated thresholds with every parameter estimated from the images.
 //!
 //! The set has synchronous views (the board inside all three images; the narrow thermal camera
 //! keeps them central in the wide IR and RGB images) and per-camera views (the board waved in
