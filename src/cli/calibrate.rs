@@ -120,7 +120,7 @@ pub struct CalibrateArgs {
     /// Depth PNG units per metre (calibration.yaml; 1000 = millimetres).
     #[arg(long, default_value_t = 1000.0)]
     pub depth_factor: f64,
-    /// Keep the intrinsics of a calibration file (DESIGN §4 format, e.g. from per-camera
+    /// Keep the intrinsics of a calibration file (docs/formats.md, e.g. from per-camera
     /// sessions) fixed and estimate only the board poses and the extrinsics (rig mode: its
     /// depth, rgb and thermal cameras are used for ir, rgb and thermal).
     #[arg(long, value_name = "FILE")]

@@ -10,7 +10,7 @@
 //!    other camera, the views both it and the reference saw: corner order made consistent
 //!    ([`crate::extrinsics::resolve_flips`]), eq. 7–8 per view, robust combination, then the
 //!    joint refinement with OpenCV's `stereoCalibrate` (intrinsics fixed).
-//! 3. [`Calibration::to_rig`]: the DESIGN §4 calibration file's [`Rig`].
+//! 3. [`Calibration::to_rig`]: the calibration file's [`Rig`].
 //!
 //! A view whose board is not completely found in a camera is dropped for that camera (and for
 //! the pairs it belongs to) and reported; a camera needs [`MIN_VIEWS`] views, and so does a pair.

@@ -27,7 +27,7 @@ pub struct SimRig {
 }
 
 impl SimRig {
-    /// The paper's rig (DESIGN §5): `ir` (the depth camera), `rgb`, `thermal`.
+    /// The paper's rig: `ir` (the depth camera), `rgb`, `thermal`.
     pub fn paper() -> SimRig {
         let rig = rdh_core::Rig::paper();
         let mut names = vec!["ir".to_string(), "rgb".to_string()];

@@ -447,7 +447,7 @@ impl Rig {
         write_atomic(path, self.to_yaml()?.as_bytes())
     }
 
-    /// The rig of the paper (DESIGN §5): Kinect V2 + FLIR T1040, black-hot 20–45 °C.
+    /// The rig of the paper: Kinect V2 + FLIR T1040, black-hot 20–45 °C.
     pub fn paper() -> Rig {
         let rot = |r: [[f64; 3]; 3]| {
             let m = Matrix3::from_fn(|i, j| r[i][j]);

@@ -267,7 +267,7 @@ mod tests {
     use super::*;
     use opencv::core::{Point2d, Point3d, Vector};
 
-    /// The paper's depth (IR) camera of the Kinect V2 (DESIGN §5), with small tangential terms
+    /// The paper's depth (IR) camera of the Kinect V2, with small tangential terms
     /// added so every coefficient is exercised.
     fn kinect_depth() -> PinholeCamera {
         PinholeCamera::new(

@@ -1,5 +1,5 @@
 //! rdhslam human masks: where the people are in an RDH frame, from its registered thermal
-//! image (paper §2.1; DESIGN §1.3).
+//! image (paper §2.1).
 //!
 //! # Model
 //!

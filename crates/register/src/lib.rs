@@ -1,5 +1,5 @@
 //! rdhslam registration: the RGB and thermal images resampled into the depth camera's frame,
-//! giving an RDH frame (paper §1.4, eq. 11–13; DESIGN §1.2).
+//! giving an RDH frame (paper §1.4, eq. 11–13).
 //!
 //! # Model
 //!

@@ -17,7 +17,7 @@
 //! - **Sensors** ([`sensor`]): Kinect V2-like depth (noise growing with range, 0.5–4.5 m, flying
 //!   pixels at edges), colour blur and noise, thermal blur, noise and an 8-bit mapping, IR.
 //! - **Motion** ([`motion`]): TUM-like smooth camera paths; streams with their own timestamps.
-//! - **Output** ([`output`], [`calibration`]): the sequence folder of DESIGN §4 plus ground truth,
+//! - **Output** ([`output`], [`calibration`]): the sequence folder of docs/formats.md plus ground truth,
 //!   and calibration sets of the heated chessboard.
 //!
 //! The thermal mapping is the rig's: black-hot `grey = 255 (t_max − T) / (t_max − t_min)`. The

@@ -1,4 +1,4 @@
-//! Writing a synthetic sequence folder (DESIGN §4 format plus ground truth).
+//! Writing a synthetic sequence folder (the docs/formats.md layout plus ground truth).
 //!
 //! Layout of `OUT/` (image names are the image's timestamp with six decimals, `.png`):
 //!

@@ -99,7 +99,7 @@ impl Preset {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RigChoice {
-    /// The paper's Kinect V2 + FLIR T1040 (DESIGN §5): a narrow thermal view (26° x 20°).
+    /// The paper's Kinect V2 + FLIR T1040: a narrow thermal view (26° x 20°).
     Paper,
     /// The paper's rig with a wide thermal lens (fx = fy = 640 px on 1024x768, barrel
     /// distortion), covering most of the depth camera's view.
