@@ -12,6 +12,7 @@ pub use rdh_eval as eval;
 pub use rdh_mask as mask;
 pub use rdh_register as register;
 
+pub mod dense;
 pub mod ffi;
 pub mod ghosts;
 pub mod pipeline;

@@ -19,19 +19,7 @@ const THERMAL_TOPIC: &str = "/thermal/image_raw";
 /// The Python that has the bag writers: `$RDH_BAG_PYTHON`, or the venv `scripts/setup` makes
 /// in the target folder.
 fn python() -> PathBuf {
-    if let Ok(p) = std::env::var("RDH_BAG_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let exe = std::env::current_exe().unwrap();
-    // target/<profile>/deps/<test binary>
-    let target = exe.ancestors().nth(3).unwrap();
-    let venv = target.join("bagenv/bin/python");
-    assert!(
-        venv.exists(),
-        "{} missing: run scripts/setup (it makes the venv with the bag writers)",
-        venv.display()
-    );
-    venv
+    common::setup_venv_python("bagenv", "RDH_BAG_PYTHON", "the bag writers")
 }
 
 /// Write `seq` as a bag at `out` with `scripts/seq2bag.py` and `extra` options.

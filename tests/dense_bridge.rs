@@ -7,10 +7,11 @@
 mod common;
 use anyhow::{bail, ensure, Result};
 use common::Rng;
-use rdhslam::slam::{
+use rdhslam::dense::{
     read_octomap_info, statistical_outlier_filter, voxel_filter, ColoredCloud, OctomapBuilder,
-    OctomapInfo, SlamError, VoxelState,
+    OctomapInfo, VoxelState,
 };
+use rdhslam::slam::SlamError;
 use std::collections::HashSet;
 use std::path::Path;
 

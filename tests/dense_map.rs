@@ -12,12 +12,12 @@ mod common;
 
 use common::{rdhslam, rendered, run_json, BIN};
 use rdhslam::core::tum::read_tum;
+use rdhslam::dense::read_octomap_info;
 use rdhslam::eval::Alignment;
 use rdhslam::ghosts::point_grid::PointGrid;
 use rdhslam::ghosts::static_surface::true_static_surface;
 use rdhslam::ghosts::truth_frame::{self, map_in_truth};
 use rdhslam::ghosts::GhostReference;
-use rdhslam::slam::read_octomap_info;
 use std::path::Path;
 use std::process::Command;
 

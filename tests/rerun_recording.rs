@@ -13,21 +13,9 @@ use std::process::Command;
 
 const FRAMES: usize = 20;
 
-/// The Python with `rerun-sdk`: `$RDH_RERUN_PYTHON`, or the venv `scripts/setup` makes in the
-/// target folder.
+/// The Python with `rerun-sdk`: `$RDH_RERUN_PYTHON`, or the venv `scripts/setup` makes.
 fn python() -> PathBuf {
-    if let Ok(p) = std::env::var("RDH_RERUN_PYTHON") {
-        return PathBuf::from(p);
-    }
-    let exe = std::env::current_exe().unwrap();
-    // target/<profile>/deps/<test binary>
-    let venv = exe.ancestors().nth(3).unwrap().join("viewerenv/bin/python");
-    assert!(
-        venv.exists(),
-        "{} missing: run scripts/setup (it makes the venv with rerun-sdk)",
-        venv.display()
-    );
-    venv
+    common::setup_venv_python("viewerenv", "RDH_RERUN_PYTHON", "rerun-sdk")
 }
 
 /// The per-entity, per-component, per-frame value counts of an .rrd, as the SDK reads it.

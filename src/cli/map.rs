@@ -5,8 +5,8 @@ use super::run::MapInsertion;
 use anyhow::{Context, Result};
 use clap::Args;
 use rdhslam::core::atomic::write_atomic;
-use rdhslam::pipeline::dense::{write_map, DenseSettings, Insertion};
-use rdhslam::pipeline::rebuild::rebuild_map;
+use rdhslam::dense::rebuild::rebuild_map;
+use rdhslam::dense::{write_map, DenseSettings, Insertion};
 use std::path::PathBuf;
 
 /// Arguments of `rdhslam map`.

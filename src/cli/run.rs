@@ -4,7 +4,7 @@ use super::progress::Progress;
 use super::signals::Interrupted;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use rdhslam::pipeline::dense::{DenseSettings, Insertion};
+use rdhslam::dense::{DenseSettings, Insertion};
 use rdhslam::pipeline::settings::RunSettings;
 use rdhslam::pipeline::{report, run as run_pipeline, MaskSource, RunConfig};
 use rdhslam::pipeline::{BadFramePolicy, RunEnd, RunObserver, SkippedFrame};

@@ -2,21 +2,16 @@
 //! RGB and thermal into the depth camera's frame (`rdh-register`), find the people in the thermal
 //! image (`rdh-mask`), resample onto the ideal pinhole camera ([`undistort`]), and track with the
 //! SLAM core ([`crate::slam::SlamSystem`]) using only static pixels. The frames that become
-//! keyframes also feed the dense map ([`dense`], in its own thread: [`dense_worker`]), built from
-//! the final keyframe poses at the end.
+//! keyframes also feed the dense map ([`crate::dense`], in its own thread), built from the final
+//! keyframe poses at the end.
 //! Outputs (TUM trajectories, `run.json`, the map files) are written by [`report`]. Frames come
 //! from a sequence folder or a recorded bag ([`source`]).
 //!
 //! With the thermal mask off (`MaskSource::None`) the same code runs with no person pixels
 //! removed: the plain ORB-SLAM2-style baseline, never a weakened tracker.
 
-pub mod cloud_io;
-pub mod dense;
-pub mod dense_worker;
 pub mod feature_strip;
-pub mod free_space;
 pub mod map_files;
-pub mod rebuild;
 pub mod report;
 pub mod resources;
 pub mod settings;
@@ -24,11 +19,11 @@ pub mod source;
 pub mod stop;
 pub mod undistort;
 
+use crate::dense::worker::{DenseWorker, KeyframeImages};
+use crate::dense::{DenseMap, DenseMapper, DenseSettings};
 use crate::slam::{FrameStats, LocalBaRecord, MappingStats, Pinhole, SlamSystem, Vocabulary};
 use crate::slam::{LoopClosingSettings, LoopCounters, LoopEvent};
 use anyhow::{bail, Context, Result};
-use dense::{DenseMap, DenseMapper, DenseSettings};
-use dense_worker::{DenseWorker, KeyframeImages};
 use rdh_core::sequence::read_gray_png;
 use rdh_core::trajectory_file::TrajectoryFormat;
 use rdh_core::{Rig, Trajectory};
@@ -291,32 +286,16 @@ struct SlamInput {
 
 /// Run the pipeline; `observer` hears of each frame handled and each frame skipped.
 pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutput> {
-    let mut preparer = FramePreparer::open(config)?;
+    let preparer = FramePreparer::open(config)?;
     config.map_files.check(config.dense.is_some())?;
     let total = preparer.len();
     let bag = preparer.bag_report().cloned();
     let rig = *preparer.rig();
     let calibration = preparer.calibration().to_path_buf();
-    let camera = pinhole(&rig);
-    let (width, height) = (rig.depth.width, rig.depth.height);
     let mut slam = new_slam_system(config, &rig)?;
     observer.run_started(&rig)?;
-    let mut dense_worker = match &config.dense {
-        Some(settings) => Some(DenseWorker::spawn(
-            DenseMapper::new(settings.clone(), camera, width, height)?,
-            Undistorter::new(&rig.depth)?,
-        )?),
-        None => None,
-    };
-    let mut frames = Vec::with_capacity(total);
+    let mut sink = FrameSink::new(config, &rig, total)?;
     let mut skipped = Vec::new();
-    let strip_at = feature_strip::strip_frames(total, config.feature_strip);
-    let mut strip = Vec::with_capacity(strip_at.len());
-    let strip_undistorter = if strip_at.is_empty() {
-        None
-    } else {
-        Some(Undistorter::new(&rig.depth)?)
-    };
     let stop_requested = || config.stop.as_ref().is_some_and(|s| s.is_requested());
     let mut end = RunEnd::Complete;
     // Reading, registration and masking of the next frames run in their own thread while the
@@ -329,22 +308,7 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
         };
         let (sender, receiver) =
             std::sync::mpsc::sync_channel::<Result<PreparedFrame, FrameFailure>>(capacity);
-        let reader = scope.spawn(move || {
-            for index in 0..total {
-                if stop_requested() {
-                    break;
-                }
-                let prepared = preparer.prepare(index).map_err(|error| FrameFailure {
-                    name: preparer.frame_name(index),
-                    error,
-                });
-                let stop_here = prepared.is_err() && config.on_bad_frame == BadFramePolicy::Stop;
-                // A closed channel means tracking stopped early; nothing is left to do.
-                if sender.send(prepared).is_err() || stop_here {
-                    break;
-                }
-            }
-        });
+        let reader = scope.spawn(move || read_frames(preparer, config, total, &sender));
         if config.preload && reader.join().is_err() {
             bail!("internal: the frame reader panicked");
         }
@@ -357,33 +321,19 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
             let frame = match receiver.recv() {
                 Ok(Ok(frame)) => frame,
                 Ok(Err(failure)) => {
-                    let frame = SkippedFrame {
-                        index,
-                        name: failure.name,
-                        error: format!("{:#}", failure.error),
-                    };
                     bad_in_a_row += 1;
-                    if config.on_bad_frame == BadFramePolicy::Stop
-                        || bad_in_a_row >= MAX_BAD_FRAMES_IN_A_ROW.min(total)
-                    {
-                        end = RunEnd::BadFrame {
-                            index,
-                            error: if bad_in_a_row > 1 {
-                                format!(
-                                    "{bad_in_a_row} frames in a row cannot be read (is the \
-                                     input or its calibration wrong?); the last: {}",
-                                    frame.error
-                                )
-                            } else {
-                                frame.error
-                            },
-                        };
-                        break;
+                    match skip_or_stop(config, index, total, failure, bad_in_a_row) {
+                        Ok(frame) => {
+                            observer.frame_skipped(&frame);
+                            skipped.push(frame);
+                            observer.frame_done(index + 1, total);
+                            continue;
+                        }
+                        Err(stop) => {
+                            end = stop;
+                            break;
+                        }
                     }
-                    observer.frame_skipped(&frame);
-                    skipped.push(frame);
-                    observer.frame_done(index + 1, total);
-                    continue;
                 }
                 // The reader ends early only when asked to stop.
                 Err(_) if stop_requested() => {
@@ -393,62 +343,19 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
                 Err(_) => bail!("internal: the frame reader stopped early"),
             };
             bad_in_a_row = 0;
-            let stats = frame
-                .track(&mut slam)
-                .with_context(|| format!("tracking frame {index}"))?;
-            if let (true, Some(undistorter)) =
-                (strip_at.contains(&index), strip_undistorter.as_ref())
-            {
-                let person = match &frame.person {
-                    Some(p) => Some(undistorter.labels(p.clone())?),
-                    None => None,
-                };
-                strip.push(feature_strip::capture_tile(
-                    index,
-                    (width, height),
-                    &frame.input.gray,
-                    person.as_deref(),
-                    slam.last_frame_keypoints(),
-                    &config.settings.orb,
-                )?);
-            }
-            observer
-                .frame_tracked(&TrackedFrame {
-                    index,
-                    prepared: &frame,
-                    stats: &stats,
-                    slam: &slam,
-                })
-                .with_context(|| format!("observing frame {index}"))?;
-            frames.push(FrameRecord {
-                index,
-                timestamp: frame.timestamp,
-                person_share: frame.input.person_pixels as f64 / (width * height) as f64,
-                times: frame.times,
-                slam: stats,
-            });
-            if let (Some(worker), true) = (dense_worker.as_mut(), stats.keyframe) {
-                worker
-                    .capture(KeyframeImages {
-                        timestamp: frame.timestamp,
-                        rdh: frame.rdh,
-                        person: frame.person,
-                        depth: frame.input.depth,
-                    })
-                    .with_context(|| format!("dense cloud of keyframe {index}"))?;
-            }
+            sink.track(index, frame, &mut slam, observer)?;
             observer.frame_done(index + 1, total);
         }
         Ok(())
     })?;
     slam.finish().context("finishing local mapping")?;
-    let skip_final_steps = || config.stop.as_ref().is_some_and(|s| s.skip_final_steps());
-    if !skip_final_steps() {
+    let skip_final_steps = config.stop.as_ref().is_some_and(|s| s.skip_final_steps());
+    if !skip_final_steps {
         config.map_files.save_from(&mut slam)?;
     }
     let keyframe_trajectory = slam.keyframe_trajectory();
-    let dense = match dense_worker {
-        Some(worker) if !skip_final_steps() => Some(
+    let dense = match sink.dense_worker {
+        Some(worker) if !skip_final_steps => Some(
             worker
                 .finish()?
                 .build(&keyframe_trajectory)
@@ -461,12 +368,12 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
         ..
     } = &mut end
     {
-        *final_steps_skipped = skip_final_steps();
+        *final_steps_skipped = skip_final_steps;
     }
     Ok(RunOutput {
         camera_trajectory: slam.camera_trajectory(),
         keyframe_trajectory,
-        frames,
+        frames: sink.frames,
         mapping: slam.mapping_stats(),
         local_ba: slam.local_ba_records(),
         rig,
@@ -474,12 +381,166 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
         dense,
         loop_events: slam.loop_events(),
         loop_counters: slam.loop_counters(),
-        strip,
+        strip: sink.strip,
         bag,
         frames_total: total,
         skipped,
         end,
     })
+}
+
+/// The reader thread: prepares the frames in order and sends them, until all are sent, a stop
+/// is requested, tracking hung up, or a bad frame ends the run (`--on-bad-frame stop`).
+fn read_frames(
+    mut preparer: FramePreparer<'_>,
+    config: &RunConfig,
+    total: usize,
+    sender: &std::sync::mpsc::SyncSender<Result<PreparedFrame, FrameFailure>>,
+) {
+    for index in 0..total {
+        if config.stop.as_ref().is_some_and(|s| s.is_requested()) {
+            break;
+        }
+        let prepared = preparer.prepare(index).map_err(|error| FrameFailure {
+            name: preparer.frame_name(index),
+            error,
+        });
+        let stop_here = prepared.is_err() && config.on_bad_frame == BadFramePolicy::Stop;
+        // A closed channel means tracking stopped early; nothing is left to do.
+        if sender.send(prepared).is_err() || stop_here {
+            break;
+        }
+    }
+}
+
+/// A frame that could not be prepared: skipped (`Ok`), or the end of the run (`Err`) under
+/// `--on-bad-frame stop` or after too many bad frames in a row.
+fn skip_or_stop(
+    config: &RunConfig,
+    index: usize,
+    total: usize,
+    failure: FrameFailure,
+    bad_in_a_row: usize,
+) -> std::result::Result<SkippedFrame, RunEnd> {
+    let frame = SkippedFrame {
+        index,
+        name: failure.name,
+        error: format!("{:#}", failure.error),
+    };
+    if config.on_bad_frame == BadFramePolicy::Stop
+        || bad_in_a_row >= MAX_BAD_FRAMES_IN_A_ROW.min(total)
+    {
+        return Err(RunEnd::BadFrame {
+            index,
+            error: if bad_in_a_row > 1 {
+                format!(
+                    "{bad_in_a_row} frames in a row cannot be read (is the input or its \
+                     calibration wrong?); the last: {}",
+                    frame.error
+                )
+            } else {
+                frame.error
+            },
+        });
+    }
+    Ok(frame)
+}
+
+/// Where each tracked frame goes: its record, the feature strip, the observer and, for a
+/// keyframe, the dense map's thread.
+struct FrameSink<'a> {
+    config: &'a RunConfig,
+    size: (usize, usize),
+    frames: Vec<FrameRecord>,
+    strip_at: Vec<usize>,
+    strip_undistorter: Option<Undistorter>,
+    strip: Vec<feature_strip::StripTile>,
+    dense_worker: Option<DenseWorker>,
+}
+
+impl<'a> FrameSink<'a> {
+    fn new(config: &'a RunConfig, rig: &Rig, total: usize) -> Result<Self> {
+        let size = (rig.depth.width, rig.depth.height);
+        let dense_worker = match &config.dense {
+            Some(settings) => Some(DenseWorker::spawn(
+                DenseMapper::new(settings.clone(), pinhole(rig), size.0, size.1)?,
+                Undistorter::new(&rig.depth)?,
+            )?),
+            None => None,
+        };
+        let strip_at = feature_strip::strip_frames(total, config.feature_strip);
+        let strip_undistorter = if strip_at.is_empty() {
+            None
+        } else {
+            Some(Undistorter::new(&rig.depth)?)
+        };
+        Ok(Self {
+            config,
+            size,
+            frames: Vec::with_capacity(total),
+            strip: Vec::with_capacity(strip_at.len()),
+            strip_at,
+            strip_undistorter,
+            dense_worker,
+        })
+    }
+
+    /// Track frame `index` and hand it on.
+    fn track(
+        &mut self,
+        index: usize,
+        frame: PreparedFrame,
+        slam: &mut SlamSystem,
+        observer: &mut dyn RunObserver,
+    ) -> Result<()> {
+        let (width, height) = self.size;
+        let stats = frame
+            .track(slam)
+            .with_context(|| format!("tracking frame {index}"))?;
+        if let (true, Some(undistorter)) = (
+            self.strip_at.contains(&index),
+            self.strip_undistorter.as_ref(),
+        ) {
+            let person = match &frame.person {
+                Some(p) => Some(undistorter.labels(p.clone())?),
+                None => None,
+            };
+            self.strip.push(feature_strip::capture_tile(
+                index,
+                self.size,
+                &frame.input.gray,
+                person.as_deref(),
+                slam.last_frame_keypoints(),
+                &self.config.settings.orb,
+            )?);
+        }
+        observer
+            .frame_tracked(&TrackedFrame {
+                index,
+                prepared: &frame,
+                stats: &stats,
+                slam,
+            })
+            .with_context(|| format!("observing frame {index}"))?;
+        self.frames.push(FrameRecord {
+            index,
+            timestamp: frame.timestamp,
+            person_share: frame.input.person_pixels as f64 / (width * height) as f64,
+            times: frame.times,
+            slam: stats,
+        });
+        if let (Some(worker), true) = (self.dense_worker.as_mut(), stats.keyframe) {
+            worker
+                .capture(KeyframeImages {
+                    timestamp: frame.timestamp,
+                    rdh: frame.rdh,
+                    person: frame.person,
+                    depth: frame.input.depth,
+                })
+                .with_context(|| format!("dense cloud of keyframe {index}"))?;
+        }
+        Ok(())
+    }
 }
 
 fn interrupted(config: &RunConfig) -> RunEnd {
@@ -490,10 +551,10 @@ fn interrupted(config: &RunConfig) -> RunEnd {
 }
 
 /// The rig, its file and the opened frames of a run.
-struct Inputs {
-    calibration: PathBuf,
-    rig: Rig,
-    source: Box<dyn FrameSource>,
+pub(crate) struct Inputs {
+    pub(crate) calibration: PathBuf,
+    pub(crate) rig: Rig,
+    pub(crate) source: Box<dyn FrameSource>,
 }
 
 /// A thermal mask needs a thermal camera.
@@ -508,7 +569,7 @@ fn check_thermal(config: &RunConfig, rig: &Rig, calibration: &Path) -> Result<()
     Ok(())
 }
 
-fn open_inputs(config: &RunConfig) -> Result<Inputs> {
+pub(crate) fn open_inputs(config: &RunConfig) -> Result<Inputs> {
     let calibration = source::calibration_of(&config.sequence, config.calibration.as_deref())?;
     let rig = Rig::read(&calibration)
         .with_context(|| format!("reading the rig calibration {}", calibration.display()))?;
@@ -532,7 +593,7 @@ fn open_inputs(config: &RunConfig) -> Result<Inputs> {
 }
 
 /// The ideal pinhole camera the SLAM core and the dense map see.
-fn pinhole(rig: &Rig) -> Pinhole {
+pub(crate) fn pinhole(rig: &Rig) -> Pinhole {
     Pinhole {
         fx: rig.depth.fx,
         fy: rig.depth.fy,
@@ -713,7 +774,7 @@ pub fn new_slam_system(config: &RunConfig, rig: &Rig) -> Result<SlamSystem> {
 }
 
 /// Everything that turns a raw frame into SLAM input: reading, registration, mask, resampling.
-struct Preparer<'a> {
+pub(crate) struct Preparer<'a> {
     config: &'a RunConfig,
     source: Box<dyn FrameSource>,
     registrar: Registrar,
@@ -724,7 +785,7 @@ struct Preparer<'a> {
 }
 
 impl<'a> Preparer<'a> {
-    fn new(
+    pub(crate) fn new(
         config: &'a RunConfig,
         source: Box<dyn FrameSource>,
         rig: &Rig,
@@ -759,7 +820,7 @@ impl<'a> Preparer<'a> {
         })
     }
 
-    fn prepare(&mut self, index: usize) -> Result<PreparedFrame> {
+    pub(crate) fn prepare(&mut self, index: usize) -> Result<PreparedFrame> {
         let mut times = PipelineTimes::default();
         let t = std::time::Instant::now();
         let raw = self.source.load(index)?;
@@ -799,7 +860,7 @@ impl<'a> Preparer<'a> {
     }
 }
 
-fn ms(t: std::time::Instant) -> f64 {
+pub(crate) fn ms(t: std::time::Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 

@@ -212,7 +212,7 @@ pub fn write_outputs(
         }
     }
     if let Some(dense) = output.dense.as_mut() {
-        super::dense::write_map(out, dense)?;
+        crate::dense::write_map(out, dense)?;
     }
     super::feature_strip::write_strip(&out.join("features.png"), &output.strip)?;
     let text = serde_json::to_string_pretty(&run_json(config, output, wall_s))?;

@@ -64,6 +64,23 @@ pub fn log_camera(stream: &rerun::RecordingStream, rig: &Rig, size: [u32; 2]) ->
     Ok(())
 }
 
+/// An 8-bit image of `channels` channels as a JPEG under `{IMAGE}/{name}`: a fraction of the
+/// raw size in the recording.
+fn log_jpeg(
+    stream: &rerun::RecordingStream,
+    name: &str,
+    pixels: &[u8],
+    size: [u32; 2],
+    channels: usize,
+) -> Result<()> {
+    let jpeg = encode::jpeg(pixels, size, channels)?;
+    stream.log(
+        format!("{IMAGE}/{name}"),
+        &EncodedImage::from_file_contents(jpeg).with_media_type(MediaType::JPEG),
+    )?;
+    Ok(())
+}
+
 /// One tracked frame: pose, images, mask, keypoints, state.
 pub fn log_frame(
     stream: &rerun::RecordingStream,
@@ -78,24 +95,10 @@ pub fn log_frame(
         stream.log(CAMERA, &transform(&pose.world_from_cam))?;
     }
     let rdh = prepared.rdh();
-    stream.log(
-        format!("{IMAGE}/colour"),
-        &EncodedImage::from_file_contents(encode::jpeg(
-            &undistorter.rgb(rdh.rgb.data.clone())?,
-            size,
-            3,
-        )?)
-        .with_media_type(MediaType::JPEG),
-    )?;
-    stream.log(
-        format!("{IMAGE}/thermal"),
-        &EncodedImage::from_file_contents(encode::jpeg(
-            &undistorter.gray(rdh.thermal.data.clone())?,
-            size,
-            1,
-        )?)
-        .with_media_type(MediaType::JPEG),
-    )?;
+    let colour = undistorter.rgb(rdh.rgb.data.clone())?;
+    log_jpeg(stream, "colour", &colour, size, 3)?;
+    let thermal = undistorter.gray(rdh.thermal.data.clone())?;
+    log_jpeg(stream, "thermal", &thermal, size, 1)?;
     stream.log(
         format!("{IMAGE}/depth"),
         &EncodedDepthImage::from_file_contents(encode::depth_png(prepared.tracker_depth(), size)?)

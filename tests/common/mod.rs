@@ -222,3 +222,26 @@ pub fn ate(seq: &std::path::Path, out: &std::path::Path) -> (f64, usize) {
     let r = se3_ape(seq, out);
     (r.stats.rmse, r.num_associated)
 }
+
+/// The Python of a venv that `scripts/setup` makes in the target folder (`target/VENV`), or the
+/// interpreter named by the environment variable `override_var`; `holds` says what the venv is
+/// for, in the error when it is missing.
+pub fn setup_venv_python(venv: &str, override_var: &str, holds: &str) -> std::path::PathBuf {
+    if let Ok(p) = std::env::var(override_var) {
+        return std::path::PathBuf::from(p);
+    }
+    let exe = std::env::current_exe().unwrap();
+    // target/<profile>/deps/<test binary>
+    let python = exe
+        .ancestors()
+        .nth(3)
+        .unwrap()
+        .join(venv)
+        .join("bin/python");
+    assert!(
+        python.exists(),
+        "{} missing: run scripts/setup (it makes the venv with {holds})",
+        python.display()
+    );
+    python
+}

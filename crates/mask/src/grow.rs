@@ -9,7 +9,7 @@
 //! is the same.
 
 use crate::band::Rect;
-use crate::{bytes, mat_ref, morph, Component, MaskError, MaskSettings, Scratch};
+use crate::{bytes, mat_ref, morph, Component, GrowSettings, MaskError, MaskSettings, Scratch};
 use opencv::core::CV_32S;
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -60,16 +60,39 @@ pub(crate) fn components(
     s: &MaskSettings,
     sc: &mut Scratch,
 ) -> Result<Grown, MaskError> {
-    let (w, h) = (inp.width, inp.height);
-    let roi = inp.roi;
-    let (depth, bearings, valid) = (inp.depth, inp.bearings, inp.valid);
-    // 5. Components (8-connected) of the opened band, on the box of its set pixels (the
-    // zeros around them change no component).
-    let (_, Some(bx)) = Rect::of_nonzero(&sc.opened, roi.w) else {
+    let Some(labelled) = label(inp, s, sc)? else {
         return Ok(Grown {
             components: Vec::new(),
             person_box: None,
         });
+    };
+    let stats = seed(inp, &labelled, sc)?;
+    if let Some(g) = s.grow {
+        grow(inp, g, &stats, sc)?;
+    }
+    Ok(check_shapes(inp, s, &labelled, &stats, sc))
+}
+
+/// The components of the opened band that are large enough.
+struct Labelled {
+    /// The box of the band's set pixels, frame coordinates; `Scratch::labels` covers it.
+    bx: Rect,
+    /// OpenCV label -> kept component id (>= 1), or 0.
+    id_of: Vec<i32>,
+    /// Thermal pixels of each kept component (id - 1).
+    areas: Vec<usize>,
+}
+
+/// 5. Components (8-connected) of the opened band, on the box of its set pixels (the zeros
+/// around them change no component); `None` when no component is large enough.
+fn label(
+    inp: &GrowInput<'_>,
+    s: &MaskSettings,
+    sc: &mut Scratch,
+) -> Result<Option<Labelled>, MaskError> {
+    let roi = inp.roi;
+    let (_, Some(bx)) = Rect::of_nonzero(&sc.opened, roi.w) else {
+        return Ok(None);
     };
     let opened = mat_ref(&sc.opened, roi.w, roi.h)?;
     // Labels only: the areas are counted below, which is cheaper than OpenCV's statistics
@@ -80,14 +103,7 @@ pub(crate) fn components(
             "internal: non-continuous labels".into(),
         ));
     }
-    // The label box in frame coordinates.
-    let bx = Rect {
-        x: roi.x + bx.x,
-        y: roi.y + bx.y,
-        ..bx
-    };
     let labels: &[i32] = sc.labels.data_typed::<i32>()?;
-    // Areas per label, then OpenCV labels mapped to kept component ids (>= 1), or 0.
     let mut area_of = vec![0usize; count.max(1) as usize];
     for &l in labels {
         if let Some(a) = area_of.get_mut(l as usize) {
@@ -102,15 +118,41 @@ pub(crate) fn components(
             id_of[l] = areas.len() as i32;
         }
     }
-    let k = areas.len();
-    if k == 0 {
-        return Ok(Grown {
-            components: Vec::new(),
-            person_box: None,
-        });
+    if areas.is_empty() {
+        return Ok(None);
     }
-    // Region ids over the frame; the seeds (over the label box grown by the reach of their
-    // dilation below) and the queue's start, in raster order.
+    Ok(Some(Labelled {
+        bx: Rect {
+            x: roi.x + bx.x,
+            y: roi.y + bx.y,
+            ..bx
+        },
+        id_of,
+        areas,
+    }))
+}
+
+/// Per component (index = id; 0 unused): the 3D statistics of its thermal pixels.
+struct Seeded {
+    /// The seed box: the label box grown by the reach of the seeds' dilation.
+    sb: Rect,
+    /// Median depth, metres.
+    median: Vec<f32>,
+    /// Pixels near the median depth, and their centroid (x, z) and y range, metres.
+    cnt: Vec<usize>,
+    cx: Vec<f32>,
+    cz: Vec<f32>,
+    ymin: Vec<f32>,
+    ymax: Vec<f32>,
+}
+
+/// Region ids over the frame, the seeds and the queue's start (in raster order), and the
+/// components' statistics from their thermal pixels.
+fn seed(inp: &GrowInput<'_>, labelled: &Labelled, sc: &mut Scratch) -> Result<Seeded, MaskError> {
+    let (w, h, depth, bearings) = (inp.width, inp.height, inp.depth, inp.bearings);
+    let (bx, id_of) = (labelled.bx, &labelled.id_of);
+    let k = labelled.areas.len();
+    let labels: &[i32] = sc.labels.data_typed::<i32>()?;
     sc.region.clear();
     sc.region.resize(w * h, 0);
     let region = &mut sc.region[..];
@@ -140,7 +182,6 @@ pub(crate) fn components(
             }
         }
     }
-    // Component 3D statistics from their thermal pixels.
     let median: Vec<f32> = depths
         .iter_mut()
         .map(|d| {
@@ -176,103 +217,138 @@ pub(crate) fn components(
     let cz: Vec<f32> = (0..=k)
         .map(|r| (sz[r] / cnt[r].max(1) as f64) as f32)
         .collect();
-    // 6. Depth growing.
-    if let Some(g) = s.grow {
-        // Covered pixels may join only within 2 px of a component. Those that may not are
-        // marked -1 in `region`, so one test rejects them and pixels already taken.
-        morph(
-            &mat_ref(&sc.seeds, sb.w, sb.h)?,
-            &mut sc.near_mat,
-            NEAR as i32,
-            false,
-        )?;
-        let near = bytes(&sc.near_mat)?;
-        // Branch-free per row segment (outside the seed box nothing is near), so it
-        // vectorises.
-        let block = |r: &mut [i32], c: &[u8], near: Option<&[u8]>| match near {
-            Some(n) => {
-                for ((r, &c), &n) in r.iter_mut().zip(c).zip(n) {
-                    *r = if c > 0 && n == 0 && *r == 0 { -1 } else { *r };
-                }
+    Ok(Seeded {
+        sb,
+        median,
+        cnt,
+        cx,
+        cz,
+        ymin,
+        ymax,
+    })
+}
+
+/// 6. Depth growing: breadth-first from the seeds over depth pixels within a depth step of
+/// their neighbour, inside the component's cylinder and height; every pixel taken joins the
+/// queue.
+fn grow(
+    inp: &GrowInput<'_>,
+    g: GrowSettings,
+    st: &Seeded,
+    sc: &mut Scratch,
+) -> Result<(), MaskError> {
+    let (w, h, roi, sb) = (inp.width, inp.height, inp.roi, st.sb);
+    let (depth, bearings, valid) = (inp.depth, inp.bearings, inp.valid);
+    let region = &mut sc.region[..];
+    let queue = &mut sc.queue;
+    // Covered pixels may join only within 2 px of a component. Those that may not are
+    // marked -1 in `region`, so one test rejects them and pixels already taken.
+    morph(
+        &mat_ref(&sc.seeds, sb.w, sb.h)?,
+        &mut sc.near_mat,
+        NEAR as i32,
+        false,
+    )?;
+    let near = bytes(&sc.near_mat)?;
+    // Branch-free per row segment (outside the seed box nothing is near), so it
+    // vectorises.
+    let block = |r: &mut [i32], c: &[u8], near: Option<&[u8]>| match near {
+        Some(n) => {
+            for ((r, &c), &n) in r.iter_mut().zip(c).zip(n) {
+                *r = if c > 0 && n == 0 && *r == 0 { -1 } else { *r };
             }
-            None => {
-                for (r, &c) in r.iter_mut().zip(c) {
-                    *r = if c > 0 && *r == 0 { -1 } else { *r };
-                }
-            }
-        };
-        for y in roi.y..roi.y + roi.h {
-            let i0 = y * w;
-            let (a, b) = (roi.x, roi.x + roi.w);
-            if y < sb.y || y >= sb.y + sb.h {
-                block(&mut region[i0 + a..i0 + b], &valid[i0 + a..i0 + b], None);
-                continue;
-            }
-            let (sa, se) = (sb.x, sb.x + sb.w);
-            let nrow = &near[(y - sb.y) * sb.w..(y - sb.y + 1) * sb.w];
-            block(&mut region[i0 + a..i0 + sa], &valid[i0 + a..i0 + sa], None);
-            block(
-                &mut region[i0 + sa..i0 + se],
-                &valid[i0 + sa..i0 + se],
-                Some(nrow),
-            );
-            block(&mut region[i0 + se..i0 + b], &valid[i0 + se..i0 + b], None);
         }
-        let (mut gymin, mut gymax) = (ymin.clone(), ymax.clone());
-        let r2 = g.radius * g.radius;
-        let mut head = 0;
-        while head < queue.len() {
-            let q = queue[head];
-            head += 1;
-            let (x, y) = unpack(q);
-            let i = y * w + x;
-            let r = region[i] as usize;
-            let zp = depth[i];
-            if zp <= 0.0 || cnt[r] == 0 {
-                continue;
+        None => {
+            for (r, &c) in r.iter_mut().zip(c) {
+                *r = if c > 0 && *r == 0 { -1 } else { *r };
             }
-            let step = g.depth_step + g.depth_step_rel * zp;
-            let (ccx, ccz) = (cx[r], cz[r]);
-            let mut visit = |j: usize, jx: usize, jy: usize| {
-                if region[j] != 0 {
-                    return;
-                }
-                let z = depth[j];
-                let b = bearings[j];
-                if z <= 0.0 || b[0].is_nan() || (z - zp).abs() > step {
-                    return;
-                }
-                let (px, py) = (b[0] * z, b[1] * z);
-                let (dx, dz) = (px - ccx, z - ccz);
-                if dx * dx + dz * dz > r2 {
-                    return;
-                }
-                let lo = gymin[r].min(py);
-                let hi = gymax[r].max(py);
-                if hi - lo > g.max_height {
-                    return;
-                }
-                gymin[r] = lo;
-                gymax[r] = hi;
-                region[j] = r as i32;
-                queue.push(pack(jx, jy));
-            };
-            if x > 0 {
-                visit(i - 1, x - 1, y);
+        }
+    };
+    for y in roi.y..roi.y + roi.h {
+        let i0 = y * w;
+        let (a, b) = (roi.x, roi.x + roi.w);
+        if y < sb.y || y >= sb.y + sb.h {
+            block(&mut region[i0 + a..i0 + b], &valid[i0 + a..i0 + b], None);
+            continue;
+        }
+        let (sa, se) = (sb.x, sb.x + sb.w);
+        let nrow = &near[(y - sb.y) * sb.w..(y - sb.y + 1) * sb.w];
+        block(&mut region[i0 + a..i0 + sa], &valid[i0 + a..i0 + sa], None);
+        block(
+            &mut region[i0 + sa..i0 + se],
+            &valid[i0 + sa..i0 + se],
+            Some(nrow),
+        );
+        block(&mut region[i0 + se..i0 + b], &valid[i0 + se..i0 + b], None);
+    }
+    let (mut gymin, mut gymax) = (st.ymin.clone(), st.ymax.clone());
+    let r2 = g.radius * g.radius;
+    let mut head = 0;
+    while head < queue.len() {
+        let q = queue[head];
+        head += 1;
+        let (x, y) = unpack(q);
+        let i = y * w + x;
+        let r = region[i] as usize;
+        let zp = depth[i];
+        if zp <= 0.0 || st.cnt[r] == 0 {
+            continue;
+        }
+        let step = g.depth_step + g.depth_step_rel * zp;
+        let (ccx, ccz) = (st.cx[r], st.cz[r]);
+        let mut visit = |j: usize, jx: usize, jy: usize| {
+            if region[j] != 0 {
+                return;
             }
-            if x + 1 < w {
-                visit(i + 1, x + 1, y);
+            let z = depth[j];
+            let b = bearings[j];
+            if z <= 0.0 || b[0].is_nan() || (z - zp).abs() > step {
+                return;
             }
-            if y > 0 {
-                visit(i - w, x, y - 1);
+            let (px, py) = (b[0] * z, b[1] * z);
+            let (dx, dz) = (px - ccx, z - ccz);
+            if dx * dx + dz * dz > r2 {
+                return;
             }
-            if y + 1 < h {
-                visit(i + w, x, y + 1);
+            let lo = gymin[r].min(py);
+            let hi = gymax[r].max(py);
+            if hi - lo > g.max_height {
+                return;
             }
+            gymin[r] = lo;
+            gymax[r] = hi;
+            region[j] = r as i32;
+            queue.push(pack(jx, jy));
+        };
+        if x > 0 {
+            visit(i - 1, x - 1, y);
+        }
+        if x + 1 < w {
+            visit(i + 1, x + 1, y);
+        }
+        if y > 0 {
+            visit(i - w, x, y - 1);
+        }
+        if y + 1 < h {
+            visit(i + w, x, y + 1);
         }
     }
-    // 7. Shape statistics (every region pixel is in the queue once) and check. Without the
-    // check every component is kept, so the same pass marks the persons.
+    Ok(())
+}
+
+/// 7. Shape statistics (every region pixel is in the queue once) and check; the kept
+/// components' pixels go to `sc.person`. Without the check every component is kept, so the
+/// same pass marks the persons.
+fn check_shapes(
+    inp: &GrowInput<'_>,
+    s: &MaskSettings,
+    labelled: &Labelled,
+    st: &Seeded,
+    sc: &mut Scratch,
+) -> Grown {
+    let (w, h, depth, bearings) = (inp.width, inp.height, inp.depth, inp.bearings);
+    let k = labelled.areas.len();
+    let (region, queue) = (&sc.region[..], &sc.queue);
     sc.person.clear();
     sc.person.resize(w * h, 0);
     let person = &mut sc.person[..];
@@ -312,10 +388,10 @@ pub(crate) fn components(
             kept[r] = height >= c.min_height || border[r];
         }
         components.push(Component {
-            area: areas[r - 1],
+            area: labelled.areas[r - 1],
             grown_area: grown[r],
             height_m: height,
-            median_depth: median[r],
+            median_depth: st.median[r],
             touches_border: border[r],
             kept: kept[r],
         });
@@ -330,10 +406,10 @@ pub(crate) fn components(
             }
         }
     }
-    Ok(Grown {
+    Grown {
         components,
         person_box: bounds.rect(),
-    })
+    }
 }
 
 /// A growing bounding box of pixels.

@@ -3,8 +3,8 @@
 //! falls [`QUEUE`] keyframes behind. The worker's result does not depend on timing: clouds are
 //! keyed by keyframe timestamp and the map is built from them only after the last frame.
 
-use super::dense::DenseMapper;
-use super::undistort::Undistorter;
+use super::DenseMapper;
+use crate::pipeline::undistort::Undistorter;
 use anyhow::{anyhow, Context, Result};
 use rdh_core::RdhFrame;
 use std::sync::mpsc::{sync_channel, SyncSender};
@@ -106,7 +106,7 @@ impl Drop for DenseWorker {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use crate::pipeline::dense::DenseSettings;
+    use crate::dense::DenseSettings;
     use crate::slam::Pinhole;
     use rdh_core::{Distortion, Image, PinholeCamera};
 

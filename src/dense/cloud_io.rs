@@ -4,7 +4,7 @@
 //! `rgb = f32::from_bits(r << 16 | g << 8 | b)`). Both are written to a temporary name and renamed
 //! (`rdh_core::atomic`), so an interrupted run never leaves a half-written file.
 
-use crate::slam::ColoredCloud;
+use super::ColoredCloud;
 use anyhow::{ensure, Result};
 use rdh_core::atomic::write_atomic_with;
 use std::io::{BufWriter, Write};

@@ -4,10 +4,10 @@
 //! prepared again exactly as during the run (registration, mask, resampling) and the map is
 //! built by the same code, so the run's own parameters give the run's own map.
 
-use super::dense::{DenseMap, DenseMapper, DenseSettings};
-use super::settings::RunSettings;
-use super::undistort::Undistorter;
-use super::{open_inputs, pinhole, MaskSource, Preparer, RunConfig};
+use super::{DenseMap, DenseMapper, DenseSettings};
+use crate::pipeline::settings::RunSettings;
+use crate::pipeline::undistort::Undistorter;
+use crate::pipeline::{open_inputs, pinhole, MaskSource, Preparer, RunConfig};
 use anyhow::{bail, Context, Result};
 use rdh_core::trajectory_file::TrajectoryFormat;
 use rdh_core::tum::read_tum;
@@ -93,9 +93,9 @@ pub fn rebuild_map(
         mapper
             .capture(
                 kf.timestamp,
-                &frame.rdh,
-                frame.person.as_deref(),
-                &frame.input.depth,
+                frame.rdh(),
+                frame.person_mask(),
+                frame.tracker_depth(),
                 &undistorter,
             )
             .with_context(|| format!("dense cloud of keyframe {:.6}", kf.timestamp))?;
@@ -106,8 +106,8 @@ pub fn rebuild_map(
 
 /// The bag topics a run used, from its `run.json` (`input_topics`); the defaults for runs of
 /// folders.
-fn bag_input_of(json: &Value) -> super::source::BagInput {
-    let mut input = super::source::BagInput::default();
+fn bag_input_of(json: &Value) -> crate::pipeline::source::BagInput {
+    let mut input = crate::pipeline::source::BagInput::default();
     let topics = &json["input_topics"];
     if let Some(t) = topics["rgb"].as_str() {
         input.topics.rgb = t.to_owned();

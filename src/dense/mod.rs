@@ -13,7 +13,7 @@
 //! **At the end** ([`DenseMapper::build`], after `SlamSystem::finish`): every keyframe still in
 //! the map is moved to the world with its *final* optimised pose (`p_in_world = world_from_cam *
 //! p_in_cam`); culled keyframes are left out. Unknown points that other keyframes see through
-//! are left out too (`free_space_check`, [`super::free_space`]): outside the thermal view that
+//! are left out too (`free_space_check`, [`free_space`]): outside the thermal view that
 //! is what tells a walker from a wall. Because the camera-frame clouds are kept, building
 //! again with corrected poses (after a loop closure) gives the corrected map. The keyframes'
 //! world points are merged as they are stitched, on a voxel grid three times finer than the
@@ -32,13 +32,22 @@
 //! Assumptions: the depth is metric and registered to the colour; the SLAM world is the frame of
 //! the keyframe poses; keyframe timestamps equal the captured frames' depth timestamps exactly.
 
-use super::cloud_io::{write_pcd, write_ply};
-use super::free_space::{dynamic_points, grow_drops, transform, DepthView, View, GROW_RINGS};
-use super::undistort::Undistorter;
-use crate::slam::{
-    statistical_outlier_filter, voxel_filter, ColoredCloud, OctomapBuilder, OctomapInfo, Pinhole,
-};
+pub mod cloud;
+pub mod cloud_io;
+pub mod free_space;
+pub mod octomap;
+pub mod rebuild;
+pub mod worker;
+
+pub use cloud::{statistical_outlier_filter, voxel_filter, ColoredCloud};
+pub use octomap::{read_octomap_info, Aabb, OctomapBuilder, OctomapInfo, VoxelState};
+
+use crate::pipeline::ms;
+use crate::pipeline::undistort::Undistorter;
+use crate::slam::Pinhole;
 use anyhow::{bail, ensure, Context, Result};
+use cloud_io::{write_pcd, write_ply};
+use free_space::{dynamic_points, grow_drops, transform, DepthView, View, GROW_RINGS};
 use rdh_core::{RdhFrame, Trajectory};
 use rdh_mask::{PERSON, STATIC, UNKNOWN};
 use std::collections::HashMap;
@@ -65,7 +74,7 @@ pub struct DenseSettings {
     /// Also remove pixels the mask marks unknown (128, outside the thermal view).
     pub drop_unknown: bool,
     /// Drop the unknown pixels' points that other keyframes see through (people who walked on;
-    /// see [`super::free_space`]).
+    /// see [`free_space`]).
     pub free_space_check: bool,
     /// Depths beyond this are not used, metres.
     pub max_depth: f64,
@@ -314,7 +323,7 @@ impl DenseMapper {
         if self.clouds.insert(timestamp.to_bits(), captured).is_some() {
             bail!("dense capture: keyframe timestamp {timestamp} captured twice");
         }
-        self.ms_capture += super::ms(t);
+        self.ms_capture += ms(t);
         Ok(())
     }
 
@@ -377,7 +386,7 @@ impl DenseMapper {
             .iter()
             .map(|d| d.iter().filter(|&&x| x).count())
             .sum();
-        stats.ms_free_space = super::ms(t);
+        stats.ms_free_space = ms(t);
         // Stitch; `spans[j]` = (first point, end, camera centre) of keyframe j. Ray insertion
         // needs every keyframe's own points, so only point insertion merges as it goes.
         let t = Instant::now();
@@ -395,7 +404,7 @@ impl DenseMapper {
             }
         };
         stats.points_merged = stitched.len();
-        stats.ms_stitch = super::ms(t);
+        stats.ms_stitch = ms(t);
 
         let t = Instant::now();
         let statistical = if stitched.len() > set.outlier_k {
@@ -405,12 +414,12 @@ impl DenseMapper {
             stitched.clone()
         };
         stats.points_statistical = statistical.len();
-        stats.ms_statistical = super::ms(t);
+        stats.ms_statistical = ms(t);
 
         let t = Instant::now();
         let cloud = voxel_filter(&statistical, set.voxel_leaf).context("voxel filter")?;
         stats.points_voxel = cloud.len();
-        stats.ms_voxel = super::ms(t);
+        stats.ms_voxel = ms(t);
 
         let t = Instant::now();
         let mut octree = OctomapBuilder::new(set.octomap_resolution)?;
@@ -439,7 +448,7 @@ impl DenseMapper {
         stats.octomap_occupied_leaves = info.occupied_leaves;
         stats.octomap_free_leaves = info.free_leaves;
         stats.octomap_occupied_voxels = info.occupied_voxels;
-        stats.ms_octomap = super::ms(t);
+        stats.ms_octomap = ms(t);
         Ok(DenseMap {
             cloud,
             octree,
@@ -590,7 +599,7 @@ fn dilate(mask: Vec<u8>, w: usize, h: usize, radius: usize) -> Result<Vec<u8>> {
 pub fn write_map(out: &Path, map: &mut DenseMap) -> Result<()> {
     let mut files = Vec::new();
     let mut record = |name: &str, t: Instant| -> Result<()> {
-        let ms_write = super::ms(t);
+        let ms_write = ms(t);
         let path = out.join(name);
         let bytes = std::fs::metadata(&path)
             .with_context(|| format!("{}: written but not found", path.display()))?
