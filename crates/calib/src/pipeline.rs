@@ -377,189 +377,20 @@ pub fn calibrate(
             o.files.len()
         )));
     }
-    let mut cameras = Vec::new();
-    for obs in observations {
-        let used: Vec<usize> = (0..n_views)
-            .filter(|&v| matches!(obs.views[v], Observation::Found(_)))
-            .collect();
-        let images = obs
-            .views
-            .iter()
-            .filter(|v| !matches!(v, Observation::Missing))
-            .count();
-        if used.is_empty() {
-            return Err(CalibError::NoBoardFound {
-                camera: obs.name.clone(),
-                cols: board.cols,
-                rows: board.rows,
-                images,
-            });
-        }
-        if used.len() < MIN_VIEWS {
-            return Err(CalibError::NotEnoughViews {
-                what: obs.name.clone(),
-                usable: used.len(),
-                needed: MIN_VIEWS,
-                detail: dropped_detail(view_names, &obs.views),
-            });
-        }
-        let corner_lists: Vec<&[Point2<f64>]> = used
-            .iter()
-            .filter_map(|&v| match &obs.views[v] {
-                Observation::Found(d) => Some(d.corners.as_slice()),
-                _ => None,
-            })
-            .collect();
-        let intr = match &obs.known {
-            None => calibrate_intrinsics(
-                &obs.name,
-                board,
-                &corner_lists,
-                obs.size,
-                &options.intrinsics,
-            )?,
-            Some(camera) => {
-                if (camera.width, camera.height) != obs.size {
-                    return Err(CalibError::Invalid(format!(
-                        "{}: the given intrinsics are for {}x{} images, the images are {}x{}",
-                        obs.name, camera.width, camera.height, obs.size.0, obs.size.1
-                    )));
-                }
-                poses_with_known_intrinsics(board, camera, &corner_lists)?
-            }
-        };
-        let mut views: Vec<CameraView> = obs
-            .views
-            .iter()
-            .zip(&obs.files)
-            .map(|(o, f)| CameraView {
-                file: f.clone(),
-                state: match o {
-                    Observation::Missing => ViewState::Missing,
-                    Observation::NotFound => ViewState::NotFound,
-                    Observation::Found(_) => ViewState::Used,
-                },
-                method: match o {
-                    Observation::Found(d) => Some(d.method),
-                    _ => None,
-                },
-                corners: match o {
-                    Observation::Found(d) => Some(d.corners.clone()),
-                    _ => None,
-                },
-                cam_from_board: None,
-                rms: None,
-                flipped: false,
-            })
-            .collect();
-        for (k, &v) in used.iter().enumerate() {
-            views[v].cam_from_board = Some(intr.cam_from_board[k]);
-            views[v].rms = intr.per_view_rms.get(k).copied();
-        }
-        cameras.push(CameraResult {
-            name: obs.name.clone(),
-            camera: intr.camera,
-            rms: intr.rms,
-            std_dev: intr.std_dev,
-            given: obs.known.is_some(),
-            views,
-        });
-    }
-
+    let mut cameras = observations
+        .iter()
+        .map(|obs| calibrate_camera(view_names, obs, options))
+        .collect::<Result<Vec<_>>>()?;
     let mut pairs = Vec::new();
     let mut warnings = Vec::new();
     for x in 1..cameras.len() {
-        let pair_name = format!("{}->{}", cameras[0].name, cameras[x].name);
-        let shared: Vec<usize> = (0..n_views)
-            .filter(|&v| {
-                cameras[0].views[v].state == ViewState::Used
-                    && cameras[x].views[v].state == ViewState::Used
-            })
-            .collect();
-        if shared.len() < MIN_VIEWS {
-            return Err(CalibError::NotEnoughViews {
-                what: format!("{pair_name} (views with the complete board in both cameras)"),
-                usable: shared.len(),
-                needed: MIN_VIEWS,
-                detail: String::new(),
-            });
-        }
-        let pose_of = |c: &CameraResult, v: usize| c.views[v].cam_from_board.unwrap_or_default();
-        let ref_poses: Vec<Pose> = shared.iter().map(|&v| pose_of(&cameras[0], v)).collect();
-        let x_poses: Vec<Pose> = shared.iter().map(|&v| pose_of(&cameras[x], v)).collect();
-        let flips = resolve_flips(board, &ref_poses, &x_poses);
-        for (&v, flip) in shared.iter().zip(&flips) {
-            if *flip {
-                let view = &mut cameras[x].views[v];
-                view.flipped = true;
-                view.corners = view.corners.as_ref().map(|c| board.reversed(c));
-                view.cam_from_board = view.cam_from_board.map(|p| p * board.flip());
-            }
-        }
-        let mut per_view = vec![None; n_views];
-        let estimates: Vec<Pose> = shared
-            .iter()
-            .map(|&v| eq_7_8(&pose_of(&cameras[0], v), &pose_of(&cameras[x], v)))
-            .collect();
-        for (&v, e) in shared.iter().zip(&estimates) {
-            per_view[v] = Some(*e);
-        }
-        let combined = combine_robust(&pair_name, &estimates)?;
-        let mut inlier = vec![false; n_views];
-        let used: Vec<usize> = shared
-            .iter()
-            .zip(&combined.inlier)
-            .filter(|(_, k)| **k)
-            .map(|(v, _)| *v)
-            .collect();
-        for &v in &used {
-            inlier[v] = true;
-        }
-        let corners_of = |c: &CameraResult, v: usize| -> Vec<Point2<f64>> {
-            c.views[v].corners.clone().unwrap_or_default()
-        };
-        let ref_corners: Vec<Vec<Point2<f64>>> =
-            used.iter().map(|&v| corners_of(&cameras[0], v)).collect();
-        let x_corners: Vec<Vec<Point2<f64>>> =
-            used.iter().map(|&v| corners_of(&cameras[x], v)).collect();
-        let refined = refine_pair(
+        pairs.push(calibrate_pair(
             board,
-            &cameras[0].camera,
-            &cameras[x].camera,
-            &ref_corners.iter().map(Vec::as_slice).collect::<Vec<_>>(),
-            &x_corners.iter().map(Vec::as_slice).collect::<Vec<_>>(),
-            &combined.pose,
-        )?;
-        let mut per_view_rms = vec![None; n_views];
-        for (&v, e) in used.iter().zip(&refined.per_view_rms) {
-            per_view_rms[v] = Some(*e);
-        }
-        let moved_deg = crate::extrinsics::rotation_difference_deg(&refined.pose, &combined.pose);
-        let moved_m = (refined.pose.translation.vector - combined.pose.translation.vector).norm();
-        if moved_deg > 2.0 || moved_m > 0.02 {
-            warnings.push(format!(
-                "{pair_name}: the refinement moved the eq. 7-8 estimate by {moved_deg:.2}° and {:.1} mm",
-                1000.0 * moved_m
-            ));
-        }
-        let rejected = shared.len() - used.len();
-        if rejected > 0 {
-            warnings.push(format!(
-                "{pair_name}: {rejected} of {} shared views rejected as outliers",
-                shared.len()
-            ));
-        }
-        pairs.push(PairResult {
-            reference: 0,
-            camera: x,
-            name: pair_name,
-            per_view,
-            inlier,
-            combined: combined.pose,
-            refined: refined.pose,
-            rms: refined.rms,
-            per_view_rms,
-        });
+            n_views,
+            &mut cameras,
+            x,
+            &mut warnings,
+        )?);
     }
     Ok(Calibration {
         board: *board,
@@ -567,6 +398,203 @@ pub fn calibrate(
         cameras,
         pairs,
         warnings,
+    })
+}
+
+/// One camera's intrinsics (or its given ones) and board poses, with the state of every view.
+fn calibrate_camera(
+    view_names: &[String],
+    obs: &CameraObservations,
+    options: &CalibOptions,
+) -> Result<CameraResult> {
+    let board = &options.board;
+    let n_views = view_names.len();
+    let used: Vec<usize> = (0..n_views)
+        .filter(|&v| matches!(obs.views[v], Observation::Found(_)))
+        .collect();
+    let images = obs
+        .views
+        .iter()
+        .filter(|v| !matches!(v, Observation::Missing))
+        .count();
+    if used.is_empty() {
+        return Err(CalibError::NoBoardFound {
+            camera: obs.name.clone(),
+            cols: board.cols,
+            rows: board.rows,
+            images,
+        });
+    }
+    if used.len() < MIN_VIEWS {
+        return Err(CalibError::NotEnoughViews {
+            what: obs.name.clone(),
+            usable: used.len(),
+            needed: MIN_VIEWS,
+            detail: dropped_detail(view_names, &obs.views),
+        });
+    }
+    let corner_lists: Vec<&[Point2<f64>]> = used
+        .iter()
+        .filter_map(|&v| match &obs.views[v] {
+            Observation::Found(d) => Some(d.corners.as_slice()),
+            _ => None,
+        })
+        .collect();
+    let intr = match &obs.known {
+        None => calibrate_intrinsics(
+            &obs.name,
+            board,
+            &corner_lists,
+            obs.size,
+            &options.intrinsics,
+        )?,
+        Some(camera) => {
+            if (camera.width, camera.height) != obs.size {
+                return Err(CalibError::Invalid(format!(
+                    "{}: the given intrinsics are for {}x{} images, the images are {}x{}",
+                    obs.name, camera.width, camera.height, obs.size.0, obs.size.1
+                )));
+            }
+            poses_with_known_intrinsics(board, camera, &corner_lists)?
+        }
+    };
+    let mut views: Vec<CameraView> = obs
+        .views
+        .iter()
+        .zip(&obs.files)
+        .map(|(o, f)| CameraView {
+            file: f.clone(),
+            state: match o {
+                Observation::Missing => ViewState::Missing,
+                Observation::NotFound => ViewState::NotFound,
+                Observation::Found(_) => ViewState::Used,
+            },
+            method: match o {
+                Observation::Found(d) => Some(d.method),
+                _ => None,
+            },
+            corners: match o {
+                Observation::Found(d) => Some(d.corners.clone()),
+                _ => None,
+            },
+            cam_from_board: None,
+            rms: None,
+            flipped: false,
+        })
+        .collect();
+    for (k, &v) in used.iter().enumerate() {
+        views[v].cam_from_board = Some(intr.cam_from_board[k]);
+        views[v].rms = intr.per_view_rms.get(k).copied();
+    }
+    Ok(CameraResult {
+        name: obs.name.clone(),
+        camera: intr.camera,
+        rms: intr.rms,
+        std_dev: intr.std_dev,
+        given: obs.known.is_some(),
+        views,
+    })
+}
+
+/// The extrinsics from camera 0 to camera `x`: eq. 7-8 per shared view, a robust combination,
+/// then the joint refinement; the board's 180° ambiguity is resolved on `cameras[x]`'s views.
+fn calibrate_pair(
+    board: &Board,
+    n_views: usize,
+    cameras: &mut [CameraResult],
+    x: usize,
+    warnings: &mut Vec<String>,
+) -> Result<PairResult> {
+    let pair_name = format!("{}->{}", cameras[0].name, cameras[x].name);
+    let shared: Vec<usize> = (0..n_views)
+        .filter(|&v| {
+            cameras[0].views[v].state == ViewState::Used
+                && cameras[x].views[v].state == ViewState::Used
+        })
+        .collect();
+    if shared.len() < MIN_VIEWS {
+        return Err(CalibError::NotEnoughViews {
+            what: format!("{pair_name} (views with the complete board in both cameras)"),
+            usable: shared.len(),
+            needed: MIN_VIEWS,
+            detail: String::new(),
+        });
+    }
+    let pose_of = |c: &CameraResult, v: usize| c.views[v].cam_from_board.unwrap_or_default();
+    let ref_poses: Vec<Pose> = shared.iter().map(|&v| pose_of(&cameras[0], v)).collect();
+    let x_poses: Vec<Pose> = shared.iter().map(|&v| pose_of(&cameras[x], v)).collect();
+    let flips = resolve_flips(board, &ref_poses, &x_poses);
+    for (&v, flip) in shared.iter().zip(&flips) {
+        if *flip {
+            let view = &mut cameras[x].views[v];
+            view.flipped = true;
+            view.corners = view.corners.as_ref().map(|c| board.reversed(c));
+            view.cam_from_board = view.cam_from_board.map(|p| p * board.flip());
+        }
+    }
+    let mut per_view = vec![None; n_views];
+    let estimates: Vec<Pose> = shared
+        .iter()
+        .map(|&v| eq_7_8(&pose_of(&cameras[0], v), &pose_of(&cameras[x], v)))
+        .collect();
+    for (&v, e) in shared.iter().zip(&estimates) {
+        per_view[v] = Some(*e);
+    }
+    let combined = combine_robust(&pair_name, &estimates)?;
+    let mut inlier = vec![false; n_views];
+    let used: Vec<usize> = shared
+        .iter()
+        .zip(&combined.inlier)
+        .filter(|(_, k)| **k)
+        .map(|(v, _)| *v)
+        .collect();
+    for &v in &used {
+        inlier[v] = true;
+    }
+    let corners_of = |c: &CameraResult, v: usize| -> Vec<Point2<f64>> {
+        c.views[v].corners.clone().unwrap_or_default()
+    };
+    let ref_corners: Vec<Vec<Point2<f64>>> =
+        used.iter().map(|&v| corners_of(&cameras[0], v)).collect();
+    let x_corners: Vec<Vec<Point2<f64>>> =
+        used.iter().map(|&v| corners_of(&cameras[x], v)).collect();
+    let refined = refine_pair(
+        board,
+        &cameras[0].camera,
+        &cameras[x].camera,
+        &ref_corners.iter().map(Vec::as_slice).collect::<Vec<_>>(),
+        &x_corners.iter().map(Vec::as_slice).collect::<Vec<_>>(),
+        &combined.pose,
+    )?;
+    let mut per_view_rms = vec![None; n_views];
+    for (&v, e) in used.iter().zip(&refined.per_view_rms) {
+        per_view_rms[v] = Some(*e);
+    }
+    let moved_deg = crate::extrinsics::rotation_difference_deg(&refined.pose, &combined.pose);
+    let moved_m = (refined.pose.translation.vector - combined.pose.translation.vector).norm();
+    if moved_deg > 2.0 || moved_m > 0.02 {
+        warnings.push(format!(
+            "{pair_name}: the refinement moved the eq. 7-8 estimate by {moved_deg:.2}° and {:.1} mm",
+            1000.0 * moved_m
+        ));
+    }
+    let rejected = shared.len() - used.len();
+    if rejected > 0 {
+        warnings.push(format!(
+            "{pair_name}: {rejected} of {} shared views rejected as outliers",
+            shared.len()
+        ));
+    }
+    Ok(PairResult {
+        reference: 0,
+        camera: x,
+        name: pair_name,
+        per_view,
+        inlier,
+        combined: combined.pose,
+        refined: refined.pose,
+        rms: refined.rms,
+        per_view_rms,
     })
 }
 
