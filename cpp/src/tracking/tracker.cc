@@ -68,6 +68,41 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   const auto t_start = Clock::now();
   const double cpu_start = thread_cpu_ms();
   TrackStats stats;
+  const double extract_cpu_correction = extract_frame(gray, depth, mask, timestamp);
+  stats.n_features = static_cast<int>(current_.features.size());
+  for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
+  stats.ms_extract = ms_since(t_start);
+  stats.cpu_ms_extract = thread_cpu_ms() - cpu_start + extract_cpu_correction;
+
+  std::unique_lock<std::mutex> lock = map_access_.lock();
+  bool ok = false;
+  if (state_ == TrackingState::NotInitialized) {
+    const auto t0 = Clock::now();
+    const double cpu0 = thread_cpu_ms();
+    ok = initialise();
+    stats.ms_mapping = ms_since(t0);
+    stats.cpu_ms_mapping = thread_cpu_ms() - cpu0;
+    if (ok) {
+      stats.method = TrackingMethod::Initialisation;
+      stats.keyframe = true;
+      stats.n_inliers = stats.n_with_depth;
+    }
+  } else {
+    ok = track_in_map(stats);
+  }
+  record_frame(ok, timestamp);
+  stats.state = state_;
+  stats.n_keyframes = static_cast<int>(map_.good_keyframes());
+  stats.n_map_points = static_cast<int>(map_.points().size());
+  if (stats.n_inliers == 0 && ok) stats.n_inliers = inliers_;
+  stats.ms_total = ms_since(t_start);
+  stats.cpu_ms_total = thread_cpu_ms() - cpu_start + extract_cpu_correction;
+  return stats;
+}
+
+double Tracker::extract_frame(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
+                              double timestamp) {
+  const auto& cam = settings_.camera;
   double extract_cpu_correction = 0.0;
   // Under the geometric check only person pixels block keypoints; unknown ones only tag them.
   const bool tag_unknown = settings_.geometric_check && !mask.empty();
@@ -92,92 +127,80 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     }
   }
   current_.clear_matches();
-  stats.n_features = static_cast<int>(current_.features.size());
-  for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
-  stats.ms_extract = ms_since(t_start);
-  stats.cpu_ms_extract = thread_cpu_ms() - cpu_start + extract_cpu_correction;
+  return extract_cpu_correction;
+}
 
-  std::unique_lock<std::mutex> lock = map_access_.lock();
-  bool ok = false;
-  if (state_ == TrackingState::NotInitialized) {
-    const auto t0 = Clock::now();
-    const double cpu0 = thread_cpu_ms();
-    ok = initialise();
-    stats.ms_mapping = ms_since(t0);
-    stats.cpu_ms_mapping = thread_cpu_ms() - cpu0;
-    if (ok) {
-      stats.method = TrackingMethod::Initialisation;
-      stats.keyframe = true;
-      stats.n_inliers = stats.n_with_depth;
-    }
-  } else {
-    // Local mapping (possibly in its own thread) may have culled the reference keyframe.
-    if (const map::KeyFrame* ref = map_.keyframe(reference_); ref == nullptr || ref->bad) {
-      for (auto it = map_.keyframes().rbegin(); it != map_.keyframes().rend(); ++it) {
-        if (!it->second.bad) {
-          reference_ = it->first;
-          break;
-        }
+bool Tracker::track_in_map(TrackStats& stats) {
+  // Local mapping (possibly in its own thread) may have culled the reference keyframe.
+  if (const map::KeyFrame* ref = map_.keyframe(reference_); ref == nullptr || ref->bad) {
+    for (auto it = map_.keyframes().rbegin(); it != map_.keyframes().rend(); ++it) {
+      if (!it->second.bad) {
+        reference_ = it->first;
+        break;
       }
-    }
-    // The last frame's pose follows its reference keyframe's latest optimisation.
-    last_.cam_from_world = last_from_reference_ * map_.keyframe_pose(last_reference_);
-    const auto t0 = Clock::now();
-    if (state_ == TrackingState::Ok && has_velocity_) ok = track_motion_model(stats);
-    if (ok) {
-      stats.method = TrackingMethod::MotionModel;
-    } else if (state_ == TrackingState::Lost) {
-      ok = relocalise(stats);
-      if (ok) stats.method = TrackingMethod::Relocalisation;
-    } else {
-      ok = track_reference_keyframe(stats);
-      if (ok) stats.method = TrackingMethod::ReferenceKeyframe;
-    }
-    stats.ms_initial = ms_since(t0);
-    if (ok) {
-      const auto t1 = Clock::now();
-      ok = track_local_map(stats);
-      // A wrong constant-velocity prediction (a turn that stops or starts between two frames)
-      // can pass the last-frame matching with a few chance matches and then leave too few
-      // local-map inliers. The reference keyframe (descriptor matching and PnP RANSAC, which do
-      // not depend on the prediction) gets a second try before the frame counts as lost.
-      // The failed attempt is undone first: its pose was wrong, so what it counted as seen
-      // and found in the map points is too.
-      if (!ok && stats.method == TrackingMethod::MotionModel) {
-        undo_local_map();
-        if (track_reference_keyframe(stats)) {
-          stats.method = TrackingMethod::ReferenceKeyframe;
-          ok = track_local_map(stats);
-        }
-      }
-      stats.ms_local_map = ms_since(t1);
-      if (ok) check_unverified_points(stats);
-    }
-    if (ok) {
-      // A velocity needs two consecutive tracked frames: after a lost stretch `last_` is the
-      // last frame tracked before it, far from this one.
-      has_velocity_ = state_ == TrackingState::Ok;
-      if (has_velocity_) velocity_ = current_.cam_from_world * last_.cam_from_world.inverse();
-      const auto t2 = Clock::now();
-      if (!localisation_only_ && need_keyframe()) {
-        create_keyframe();
-        stats.keyframe = true;
-        stats.ms_keyframe = ms_since(t2);
-        const auto t3 = Clock::now();
-        const double cpu3 = thread_cpu_ms();
-        on_keyframe_(reference_);
-        // The frame is the keyframe: it follows the keyframe's local BA and loop correction.
-        current_.cam_from_world = map_.keyframe_pose(reference_);
-        stats.ms_mapping = ms_since(t3);
-        stats.cpu_ms_mapping = thread_cpu_ms() - cpu3;
-      } else {
-        stats.ms_keyframe = ms_since(t2);
-      }
-    } else {
-      has_velocity_ = false;
     }
   }
+  // The last frame's pose follows its reference keyframe's latest optimisation.
+  last_.cam_from_world = last_from_reference_ * map_.keyframe_pose(last_reference_);
+  const auto t0 = Clock::now();
+  bool ok = false;
+  if (state_ == TrackingState::Ok && has_velocity_) ok = track_motion_model(stats);
+  if (ok) {
+    stats.method = TrackingMethod::MotionModel;
+  } else if (state_ == TrackingState::Lost) {
+    ok = relocalise(stats);
+    if (ok) stats.method = TrackingMethod::Relocalisation;
+  } else {
+    ok = track_reference_keyframe(stats);
+    if (ok) stats.method = TrackingMethod::ReferenceKeyframe;
+  }
+  stats.ms_initial = ms_since(t0);
+  if (ok) {
+    const auto t1 = Clock::now();
+    ok = track_local_map(stats);
+    // A wrong constant-velocity prediction (a turn that stops or starts between two frames)
+    // can pass the last-frame matching with a few chance matches and then leave too few
+    // local-map inliers. The reference keyframe (descriptor matching and PnP RANSAC, which do
+    // not depend on the prediction) gets a second try before the frame counts as lost.
+    // The failed attempt is undone first: its pose was wrong, so what it counted as seen
+    // and found in the map points is too.
+    if (!ok && stats.method == TrackingMethod::MotionModel) {
+      undo_local_map();
+      if (track_reference_keyframe(stats)) {
+        stats.method = TrackingMethod::ReferenceKeyframe;
+        ok = track_local_map(stats);
+      }
+    }
+    stats.ms_local_map = ms_since(t1);
+    if (ok) check_unverified_points(stats);
+  }
+  if (!ok) {
+    has_velocity_ = false;
+    return false;
+  }
+  // A velocity needs two consecutive tracked frames: after a lost stretch `last_` is the
+  // last frame tracked before it, far from this one.
+  has_velocity_ = state_ == TrackingState::Ok;
+  if (has_velocity_) velocity_ = current_.cam_from_world * last_.cam_from_world.inverse();
+  const auto t2 = Clock::now();
+  if (!localisation_only_ && need_keyframe()) {
+    create_keyframe();
+    stats.keyframe = true;
+    stats.ms_keyframe = ms_since(t2);
+    const auto t3 = Clock::now();
+    const double cpu3 = thread_cpu_ms();
+    on_keyframe_(reference_);
+    // The frame is the keyframe: it follows the keyframe's local BA and loop correction.
+    current_.cam_from_world = map_.keyframe_pose(reference_);
+    stats.ms_mapping = ms_since(t3);
+    stats.cpu_ms_mapping = thread_cpu_ms() - cpu3;
+  } else {
+    stats.ms_keyframe = ms_since(t2);
+  }
+  return true;
+}
 
+void Tracker::record_frame(bool ok, double timestamp) {
   FrameRecord record;
   record.timestamp = timestamp;
   if (ok) {
@@ -198,13 +221,6 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
     state_ = TrackingState::Lost;
   }
   records_.push_back(record);
-  stats.state = state_;
-  stats.n_keyframes = static_cast<int>(map_.good_keyframes());
-  stats.n_map_points = static_cast<int>(map_.points().size());
-  if (stats.n_inliers == 0 && ok) stats.n_inliers = inliers_;
-  stats.ms_total = ms_since(t_start);
-  stats.cpu_ms_total = thread_cpu_ms() - cpu_start + extract_cpu_correction;
-  return stats;
 }
 
 bool Tracker::initialise() {

@@ -127,6 +127,15 @@ class Tracker {
   void start_in_loaded_map(bool keep_mapping);
 
  private:
+  /// ORB features of the frame with their depths (and, under the geometric check, which lie on
+  /// unknown pixels) into a fresh `current_`; returns the extraction's CPU-time correction.
+  double extract_frame(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
+                       double timestamp);
+  /// Track `current_` in the map (motion model or reference keyframe, else relocalisation;
+  /// then the local map) and decide on a keyframe; false when the frame is lost.
+  bool track_in_map(TrackStats& stats);
+  /// The frame's record (its pose relative to its reference keyframe) and the new state.
+  void record_frame(bool ok, double timestamp);
   bool initialise();
   bool track_motion_model(TrackStats& stats);
   bool track_reference_keyframe(TrackStats& stats);
