@@ -83,7 +83,7 @@ struct Labelled {
     areas: Vec<usize>,
 }
 
-/// 5. Components (8-connected) of the opened band, on the box of its set pixels (the zeros
+/// Step 5, components (8-connected) of the opened band, on the box of its set pixels (the zeros
 /// around them change no component); `None` when no component is large enough.
 fn label(
     inp: &GrowInput<'_>,
@@ -228,7 +228,7 @@ fn seed(inp: &GrowInput<'_>, labelled: &Labelled, sc: &mut Scratch) -> Result<Se
     })
 }
 
-/// 6. Depth growing: breadth-first from the seeds over depth pixels within a depth step of
+/// Step 6, depth growing: breadth-first from the seeds over depth pixels within a depth step of
 /// their neighbour, inside the component's cylinder and height; every pixel taken joins the
 /// queue.
 fn grow(
@@ -336,7 +336,7 @@ fn grow(
     Ok(())
 }
 
-/// 7. Shape statistics (every region pixel is in the queue once) and check; the kept
+/// Step 7, shape statistics (every region pixel is in the queue once) and check; the kept
 /// components' pixels go to `sc.person`. Without the check every component is kept, so the
 /// same pass marks the persons.
 fn check_shapes(
