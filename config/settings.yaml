@@ -24,6 +24,9 @@ Tracking.minDistanceRejection: 0
 # Local mapping stages (0/1).
 LocalMapping.bundleAdjustment: 1
 LocalMapping.keyframeCulling: 1
+# --deterministic: local mapping takes a keyframe this many frames after it was made and
+# counts as busy until then (as a mapping thread does while it works); 0 = at once.
+LocalMapping.deterministicDelay: 2
 # New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).
 LocalMapping.triangulation: 1
 # Pixels the thermal camera does not see: static (use them), exclude (no features) or

@@ -305,6 +305,8 @@ mod bridge {
         geometric_check: bool,
         /// Synchronous, repeatable mode.
         deterministic: bool,
+        /// Repeatable mode: frames from a keyframe to its local mapping (busy meanwhile).
+        mapping_delay_frames: i32,
     }
 
     /// Tracking state of a frame (C++ `rdh::tracking::TrackingState`).

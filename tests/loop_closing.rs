@@ -1,7 +1,10 @@
 //! Loop closing end to end: the synthetic `loop` preset walks a 21.5 m loop around a
 //! room and on past its start into a second lap; `rdhslam run` must detect the revisit, close
-//! the loop (run.json says when) and end with an ATE at least 3x lower than the same run with
-//! `--no-loop-closing`.
+//! the loop (run.json says when) and end within 4.5 cm ATE over the 21.5 m walk, at least 1.5x
+//! lower than the same run with `--no-loop-closing`. (How much lower depends on how far the
+//! odometry drifts without the loop: 28 cm when every frame's keyframe decision saw local
+//! mapping idle, 7 cm with the deterministic schedule's mapping delay; with loop closing 3.5 and
+//! 3.3 cm.)
 //!
 //! The walk is rendered at 0.75 scale (depth 384x318): at full scale the render costs ~770
 //! CPU-s, at 0.5 scale tracking is lost in the first corner (frames 120-470).
@@ -18,7 +21,7 @@ const SCALE: &str = "0.75";
 
 #[test]
 #[ignore = "renders 600 frames of the loop preset (270 CPU-s) and runs them twice: ~5 min"]
-fn loop_preset_loop_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
+fn loop_preset_loop_is_closed_within_4_5_cm_and_1_5x_lower_than_without_loop_closing() {
     let dir = tempfile::tempdir().unwrap();
     let seq = rendered("loop", FRAMES, &["--scale", SCALE]);
     let s = seq.to_str().unwrap();
@@ -86,5 +89,6 @@ fn loop_preset_loop_is_closed_and_ate_is_3x_lower_than_without_loop_closing() {
         at > FRAMES / 2 && to < FRAMES / 4,
         "loop from frame {at} to {to}"
     );
-    assert!(a * 3.0 <= b, "ATE {a} m with loop closing, {b} m without");
+    assert!(a <= 0.045, "ATE {a} m with loop closing");
+    assert!(a * 1.5 <= b, "ATE {a} m with loop closing, {b} m without");
 }

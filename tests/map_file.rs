@@ -1,8 +1,8 @@
 //! Map files end to end: `rdhslam run --save-map` on a synthetic `static` sequence, then
 //! `--load-map` on the same sequence (deterministic mode): tracking must relocalise in the
 //! loaded map from the first frame, make no keyframes (localisation only) and give an ATE
-//! within 10% of the original run's; with `--keep-mapping` a map of the first half grows over
-//! the second. And damaged, foreign, wrong-version and mismatching files are refused with an
+//! within 10% of the original run's; with `--keep-mapping` a map of the first quarter grows over
+//! the rest. And damaged, foreign, wrong-version and mismatching files are refused with an
 //! error naming the file and the problem.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -99,17 +99,18 @@ fn saved_map_reloads_and_localises_within_10_percent_of_the_original_ate() {
         "ATE in the loaded map {ate_b} m, more than 10% above the original {ate_a} m"
     );
 
-    // Keep mapping: a map of the first half, loaded and extended over the whole sequence.
-    let half_map = maps.join("half.rdhmap");
-    let half = dir.path().join("half");
+    // Keep mapping: a map of the first quarter, loaded and extended over the whole sequence (a
+    // map of the first half already holds every keyframe this slow walk needs).
+    let part_map = maps.join("part.rdhmap");
+    let part = dir.path().join("part");
     let h = run(
         &seq,
-        &half,
+        &part,
         &[
             "--max-frames",
-            &(FRAMES / 2).to_string(),
+            &(FRAMES / 4).to_string(),
             "--save-map",
-            half_map.to_str().unwrap(),
+            part_map.to_str().unwrap(),
         ],
     );
     let extended = dir.path().join("extended");
@@ -119,7 +120,7 @@ fn saved_map_reloads_and_localises_within_10_percent_of_the_original_ate() {
         &extended,
         &[
             "--load-map",
-            half_map.to_str().unwrap(),
+            part_map.to_str().unwrap(),
             "--keep-mapping",
             "--save-map",
             grown_map.to_str().unwrap(),
@@ -127,7 +128,7 @@ fn saved_map_reloads_and_localises_within_10_percent_of_the_original_ate() {
     );
     let (ate_c, n_c) = ate(&seq, &extended);
     println!(
-        "half map: {} keyframes; extended with --keep-mapping: {} keyframes ({} made), \
+        "map of the first quarter: {} keyframes; extended with --keep-mapping: {} keyframes ({} made), \
          ATE {:.2} cm over {n_c} poses",
         h["keyframes_in_map"],
         c["keyframes_in_map"],

@@ -199,6 +199,58 @@ fn walking_xyz_paper_rig_geometric_check_within_2_5_cm_and_better_than_trusting_
     assert!(verified > 100, "only {verified} points verified");
 }
 
+/// In the deterministic mode local mapping takes a keyframe two frames after it was made, so
+/// ORB-SLAM2's "local mapping is idle" condition can hold a keyframe back as it does in the
+/// threaded mode; processing each keyframe at once (delay 0) never looks busy, and among
+/// walkers under the geometric check nearly every frame became a keyframe.
+#[test]
+fn deterministic_mapping_delay_cuts_keyframes_among_walkers_without_losing_accuracy() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = rendered("walking_xyz", FRAMES, &["--rig", "paper"]);
+    let run = |delay: i32| {
+        let settings = dir.path().join(format!("delay{delay}.yaml"));
+        let s = rdhslam::pipeline::settings::RunSettings {
+            mapping_delay_frames: delay,
+            ..Default::default()
+        };
+        std::fs::write(&settings, s.to_yaml()).unwrap();
+        let out = dir.path().join(format!("delay{delay}"));
+        rdhslam(&[
+            "run",
+            seq.to_str().unwrap(),
+            out.to_str().unwrap(),
+            "--settings",
+            settings.to_str().unwrap(),
+            "--deterministic",
+            "--no-map",
+            "-q",
+        ]);
+        let (ate_m, tracked) = ate(&seq, &out);
+        let made = run_json(&out)["keyframes_created"].as_i64().unwrap();
+        (ate_m, tracked, made)
+    };
+    let default = rdhslam::pipeline::settings::RunSettings::default().mapping_delay_frames;
+    assert_eq!(default, 2);
+    let (at_once, n0, made0) = run(0);
+    let (delayed, n2, made2) = run(default);
+    println!(
+        "walking_xyz (paper rig), {FRAMES} frames: mapping at once {made0} keyframes, \
+         {:.2} cm; two frames later {made2} keyframes, {:.2} cm",
+        at_once * 100.0,
+        delayed * 100.0
+    );
+    assert_eq!((n0, n2), (FRAMES, FRAMES));
+    assert!(
+        (made2 as f64) <= 0.85 * made0 as f64,
+        "delayed mapping made {made2} keyframes, at once {made0}"
+    );
+    assert!(delayed <= 0.025, "delayed mapping ATE {delayed} m");
+    assert!(
+        delayed <= 1.3 * at_once + 0.002,
+        "delayed mapping ATE {delayed} m against {at_once} m at once"
+    );
+}
+
 #[test]
 fn crowded_people_near_the_camera_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
     // Four people walking 1-2 m in front of the camera cover about a third of the frame; the

@@ -55,7 +55,8 @@ pub struct RunArgs {
     /// them from the thermal image, e.g. a synthetic sequence's true mask/ folder.
     #[arg(long, value_name = "DIR")]
     pub mask_dir: Option<PathBuf>,
-    /// Repeatable mode: local mapping runs synchronously after each keyframe and Ceres uses one
+    /// Repeatable mode: local mapping runs synchronously, on each keyframe a fixed number of
+    /// frames after it is made (settings key `LocalMapping.deterministicDelay`), and Ceres uses one
     /// thread, so the same input gives the same trajectory on every run. Without it local
     /// mapping runs in its own thread beside tracking (ORB-SLAM2's arrangement).
     #[arg(long)]

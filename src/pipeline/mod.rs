@@ -111,6 +111,11 @@ impl RunConfig {
             stop: None,
         }
     }
+
+    /// A stop was asked for (see [`RunConfig::stop`]).
+    pub fn stop_requested(&self) -> bool {
+        self.stop.as_ref().is_some_and(|s| s.is_requested())
+    }
 }
 
 /// What a run does with a frame whose files cannot be read or decoded (or whose registration
@@ -296,7 +301,6 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
     observer.run_started(&rig)?;
     let mut sink = FrameSink::new(config, &rig, total)?;
     let mut skipped = Vec::new();
-    let stop_requested = || config.stop.as_ref().is_some_and(|s| s.is_requested());
     let mut end = RunEnd::Complete;
     // Reading, registration and masking of the next frames run in their own thread while the
     // current one is tracked; frames arrive in order, so results do not depend on timing.
@@ -314,7 +318,7 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
         }
         let mut bad_in_a_row = 0;
         for index in 0..total {
-            if stop_requested() {
+            if config.stop_requested() {
                 end = interrupted(config);
                 break;
             }
@@ -336,7 +340,7 @@ pub fn run(config: &RunConfig, observer: &mut dyn RunObserver) -> Result<RunOutp
                     }
                 }
                 // The reader ends early only when asked to stop.
-                Err(_) if stop_requested() => {
+                Err(_) if config.stop_requested() => {
                     end = interrupted(config);
                     break;
                 }
@@ -398,7 +402,7 @@ fn read_frames(
     sender: &std::sync::mpsc::SyncSender<Result<PreparedFrame, FrameFailure>>,
 ) {
     for index in 0..total {
-        if config.stop.as_ref().is_some_and(|s| s.is_requested()) {
+        if config.stop_requested() {
             break;
         }
         let prepared = preparer.prepare(index).map_err(|error| FrameFailure {

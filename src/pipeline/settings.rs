@@ -88,6 +88,9 @@ pub struct RunSettings {
     pub local_bundle_adjustment: bool,
     /// `LocalMapping.keyframeCulling`.
     pub keyframe_culling: bool,
+    /// `LocalMapping.deterministicDelay`: in the repeatable mode, frames from a keyframe to its
+    /// local mapping ([`SlamSettings::mapping_delay_frames`]).
+    pub mapping_delay_frames: i32,
     /// `LocalMapping.triangulation`: new points from keypoints matched in neighbouring
     /// keyframes (those without a close depth).
     pub triangulation: bool,
@@ -132,6 +135,7 @@ impl Default for RunSettings {
             min_distance_rejection: core.min_distance_rejection,
             local_bundle_adjustment: core.local_bundle_adjustment,
             keyframe_culling: core.keyframe_culling,
+            mapping_delay_frames: core.mapping_delay_frames,
             triangulation: core.triangulation,
             unknown: UnknownPolicy::GeometricCheck,
             depth_hole_fill: 0,
@@ -189,6 +193,7 @@ impl RunSettings {
             min_distance_rejection: r.flag("Tracking.minDistanceRejection")?,
             local_bundle_adjustment: r.flag("LocalMapping.bundleAdjustment")?,
             keyframe_culling: r.flag("LocalMapping.keyframeCulling")?,
+            mapping_delay_frames: int("LocalMapping.deterministicDelay")?,
             triangulation: r.flag("LocalMapping.triangulation")?,
             unknown,
             depth_hole_fill: {
@@ -219,6 +224,9 @@ impl RunSettings {
         }
         if s.fps < 1 {
             return bad("Camera.fps", "must be >= 1");
+        }
+        if !(0..=1000).contains(&s.mapping_delay_frames) {
+            return bad("LocalMapping.deterministicDelay", "must be 0..=1000 frames");
         }
         if !(s.min_depth > 0.0 && s.max_depth > s.min_depth) {
             return bad("Depth.max", "need 0 < Depth.min < Depth.max");
@@ -255,6 +263,9 @@ impl RunSettings {
              # Local mapping stages (0/1).\n\
              LocalMapping.bundleAdjustment: {}\n\
              LocalMapping.keyframeCulling: {}\n\
+             # --deterministic: local mapping takes a keyframe this many frames after it was made and\n\
+             # counts as busy until then (as a mapping thread does while it works); 0 = at once.\n\
+             LocalMapping.deterministicDelay: {}\n\
              # New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).\n\
              LocalMapping.triangulation: {}\n\
              # Pixels the thermal camera does not see: static (use them), exclude (no features) or\n\
@@ -287,6 +298,7 @@ impl RunSettings {
             b(self.min_distance_rejection),
             b(self.local_bundle_adjustment),
             b(self.keyframe_culling),
+            self.mapping_delay_frames,
             b(self.triangulation),
             unknown_policy_name(self.unknown),
             self.depth_hole_fill,
@@ -331,6 +343,7 @@ impl RunSettings {
         s.min_distance_rejection = self.min_distance_rejection;
         s.local_bundle_adjustment = self.local_bundle_adjustment;
         s.keyframe_culling = self.keyframe_culling;
+        s.mapping_delay_frames = self.mapping_delay_frames;
         s.triangulation = self.triangulation;
         s.geometric_check = self.unknown == UnknownPolicy::GeometricCheck;
         s.deterministic = deterministic;
@@ -364,6 +377,15 @@ mod tests {
             .replace("Camera.fps: 30", "Camera.fps: 0");
         let e = RunSettings::parse(&text, Path::new("s.yaml")).unwrap_err();
         assert!(format!("{e:#}").contains("Camera.fps"), "{e:#}");
+        let text = RunSettings::default().to_yaml().replace(
+            "LocalMapping.deterministicDelay: 2",
+            "LocalMapping.deterministicDelay: -1",
+        );
+        let e = RunSettings::parse(&text, Path::new("s.yaml")).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("s.yaml: key `LocalMapping.deterministicDelay`"),
+            "{e:#}"
+        );
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! `cpp/include/rdh/mapping/local_mapping.h`): ORB features only on unmasked pixels, motion-model
 //! / reference-keyframe / local-map tracking with Ceres pose optimisation, keyframes with points
 //! from depth, local mapping (point culling, fusion, local bundle adjustment, keyframe culling)
-//! run synchronously after each keyframe, so a run is repeatable. Images handed to
+//! run synchronously (a keyframe `mapping_delay_frames` frames after it is made), so a run is
+//! repeatable. Images handed to
 //! [`SlamSystem::track`] must be undistorted (pinhole) and of the settings' size.
 
 mod loop_closing;
@@ -73,6 +74,10 @@ pub struct SlamSettings {
     /// Repeatable mode (local mapping synchronous, single-threaded Ceres); otherwise local
     /// mapping runs in its own thread.
     pub deterministic: bool,
+    /// Repeatable mode: local mapping takes a keyframe this many frames after it was made and
+    /// counts as busy to the keyframe decision until then, as the threaded mode's local mapping
+    /// does while it works (which took 2–3 frames per keyframe there); 0 = at once.
+    pub mapping_delay_frames: i32,
 }
 
 /// ORB-SLAM2's RGB-D virtual stereo baseline for a depth camera (Kinect-like), metres.
@@ -106,6 +111,7 @@ impl SlamSettings {
             triangulation: true,
             geometric_check: false,
             deterministic: true,
+            mapping_delay_frames: 2,
         }
     }
 }
@@ -466,5 +472,6 @@ pub(super) fn to_ffi_settings(settings: &SlamSettings) -> Result<ffi::SlamSettin
         triangulation: settings.triangulation,
         geometric_check: settings.geometric_check,
         deterministic: settings.deterministic,
+        mapping_delay_frames: settings.mapping_delay_frames,
     })
 }

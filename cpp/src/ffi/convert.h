@@ -44,6 +44,7 @@ inline rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
   out.triangulation = s.triangulation;
   out.geometric_check = s.geometric_check;
   out.deterministic = s.deterministic;
+  out.mapping_delay_frames = s.mapping_delay_frames;
   return out;
 }
 

@@ -1,5 +1,9 @@
 #include "rdh/slam/system.h"
 
+#include "rdh/slam/thread_cpu.h"
+
+#include <algorithm>
+#include <chrono>
 #include <stdexcept>
 
 namespace rdh::slam {
@@ -11,15 +15,19 @@ System::System(const SlamSettings& settings)
           settings_, map_,
           [this](map::Id kf) {
             if (settings_.deterministic) {
-              mapping_.process(kf);
-              loop_.submit(kf);
+              schedule(kf);
             } else {
               enqueue(kf);
             }
           },
           map_access()),
       loop_(settings_, map_, map_access()) {
-  if (!settings_.deterministic) {
+  if (settings_.deterministic) {
+    tracker_.set_mapping_status([this] {
+      return tracking::MappingStatus{scheduled_.empty(),
+                                     scheduled_.empty() ? 0 : scheduled_.size() - 1};
+    });
+  } else {
     tracker_.set_mapping_status([this] {
       std::lock_guard<std::mutex> lock(queue_mutex_);
       return tracking::MappingStatus{queue_.empty() && !busy_, queue_.size()};
@@ -46,6 +54,38 @@ void System::enqueue(map::Id keyframe) {
     if (busy_) abort_ba_ = true;
   }
   queue_changed_.notify_all();
+}
+
+void System::process_now(map::Id keyframe) {
+  mapping_.process(keyframe);
+  loop_.submit(keyframe);
+}
+
+void System::schedule(map::Id keyframe) {
+  if (settings_.mapping_delay_frames == 0) {
+    process_now(keyframe);
+    return;
+  }
+  // One keyframe at a time, as one mapping thread works: the next starts when the last ends.
+  const long start =
+      scheduled_.empty() ? frames_tracked_ : std::max(frames_tracked_, scheduled_.back().due_frame);
+  scheduled_.push_back({keyframe, start + settings_.mapping_delay_frames});
+}
+
+System::MappingTime System::process_due(long frame) {
+  MappingTime time;
+  if (scheduled_.empty() || (frame >= 0 && scheduled_.front().due_frame > frame)) return time;
+  const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = thread_cpu_ms();
+  while (!scheduled_.empty() && (frame < 0 || scheduled_.front().due_frame <= frame)) {
+    const map::Id kf = scheduled_.front().keyframe;
+    scheduled_.pop_front();
+    process_now(kf);
+  }
+  time.ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  time.cpu_ms = thread_cpu_ms() - cpu0;
+  return time;
 }
 
 void System::mapping_loop() {
@@ -85,6 +125,7 @@ void System::rethrow_mapping_error() {
 
 void System::finish() {
   if (settings_.deterministic) {
+    process_due(-1);
     loop_.finish();
     return;
   }
@@ -99,7 +140,14 @@ void System::finish() {
 tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
                                    double timestamp) {
   rethrow_mapping_error();
-  return tracker_.track(gray, depth, mask, timestamp);
+  const MappingTime mapping = process_due(frames_tracked_);
+  tracking::TrackStats stats = tracker_.track(gray, depth, mask, timestamp);
+  ++frames_tracked_;
+  stats.ms_mapping += mapping.ms;
+  stats.cpu_ms_mapping += mapping.cpu_ms;
+  stats.ms_total += mapping.ms;
+  stats.cpu_ms_total += mapping.cpu_ms;
+  return stats;
 }
 
 std::vector<KeypointUse> System::last_frame_keypoints() const {

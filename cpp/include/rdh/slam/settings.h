@@ -33,9 +33,13 @@ struct SlamSettings {
   /// used, but the points made from them wait for the geometric check (map.h) before they
   /// steer the pose or bundle adjustment. Off: any non-zero mask pixel is blocked.
   bool geometric_check = false;
-  /// Local mapping runs synchronously after each keyframe and BA is single-threaded, so a run
-  /// is repeatable.
+  /// Local mapping runs synchronously (see mapping_delay_frames) and BA is single-threaded, so
+  /// a run is repeatable.
   bool deterministic = false;
+  /// In the deterministic mode local mapping takes a keyframe this many frames after it was
+  /// made and counts as busy until then, as the threaded mode's does while it works; 0 = at
+  /// once (it then never looks busy to the keyframe decision).
+  int mapping_delay_frames = 0;
 };
 
 /// Throws std::invalid_argument naming the first bad value.

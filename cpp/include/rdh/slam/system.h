@@ -1,12 +1,15 @@
 // The SLAM core as one object: the map, the tracker and local mapping. In deterministic mode
-// local mapping runs synchronously inside track() after each new keyframe, so the same frames
-// give the same trajectory on every run. Otherwise local mapping has its own thread, fed by a
-// queue of keyframe ids; the map is guarded by one private mutex that tracking holds from
-// matching to the keyframe decision (not during ORB extraction) and local mapping holds while
-// it processes a keyframe, except while its bundle adjustment solves (on copies), which a new
-// keyframe interrupts. While local mapping is busy the tracker adds keyframes only up to a
-// short queue (see Tracker::need_keyframe). finish() waits for the queue to drain; an exception in
-// the mapping thread is rethrown by the next track() or finish().
+// local mapping runs synchronously inside track(), so the same frames give the same trajectory
+// on every run: a keyframe is processed `mapping_delay_frames` frames after it was made, at the
+// start of that frame's track(), and until then the keyframe decision sees local mapping busy,
+// as it sees the threaded mode's while that works (the same algorithm on a fixed schedule).
+// Otherwise local mapping has its own thread, fed by a queue of keyframe ids; the map is guarded by
+// one private mutex that tracking holds from matching to the keyframe decision (not during ORB
+// extraction) and local mapping holds while it processes a keyframe, except while its bundle
+// adjustment solves (on copies), which a new keyframe interrupts. While local mapping is busy the
+// tracker adds keyframes only up to a short queue (see Tracker::need_keyframe). finish() waits for
+// the queue to drain; an exception in the mapping thread is rethrown by the next track() or
+// finish().
 #pragma once
 
 #include "rdh/loop/loop_closing.h"
@@ -71,7 +74,8 @@ class System {
     tracker_.set_vocabulary(std::move(vocabulary));
   }
 
-  /// Wait until local mapping has processed every keyframe (no-op in deterministic mode).
+  /// Wait until local mapping has processed every keyframe (in deterministic mode: process the
+  /// keyframes still waiting for their frame).
   void finish();
 
   /// See tracking::Tracker::track.
@@ -107,7 +111,23 @@ class System {
                 bool keep_mapping);
 
  private:
+  /// A keyframe waiting for the deterministic schedule.
+  struct ScheduledKeyframe {
+    map::Id keyframe = map::kNone;
+    /// The frame (count of track() calls) at whose start it is processed.
+    long due_frame = 0;
+  };
+  struct MappingTime {
+    double ms = 0.0;
+    double cpu_ms = 0.0;
+  };
+
   void enqueue(map::Id keyframe);
+  /// Deterministic mode: local mapping and loop detection of one keyframe, now.
+  void process_now(map::Id keyframe);
+  void schedule(map::Id keyframe);
+  /// Processes the scheduled keyframes due by `frame` (all of them with `frame` < 0).
+  MappingTime process_due(long frame);
   void mapping_loop();
   void rethrow_mapping_error();
   /// The map mutex in the threaded mode, no locking in the deterministic one.
@@ -127,6 +147,8 @@ class System {
   std::deque<map::Id> queue_;
   bool busy_ = false;
   std::atomic<bool> abort_ba_{false};
+  std::deque<ScheduledKeyframe> scheduled_;
+  long frames_tracked_ = 0;
   bool stop_ = false;
   std::string mapping_error_;
   std::thread worker_;

@@ -85,7 +85,7 @@ struct FrameRecord {
   map::Isometry cam_from_reference = map::Isometry::Identity();
 };
 
-/// The tracker. `on_keyframe` runs local mapping on a new keyframe (synchronously).
+/// The tracker. `on_keyframe` hands a new keyframe to local mapping (queue or schedule).
 class Tracker {
  public:
   /// In the threaded mode `map_access` guards the map against the local-mapping thread:
@@ -100,8 +100,7 @@ class Tracker {
                    double timestamp);
 
   /// How the keyframe decision learns whether local mapping is idle and how many keyframes
-  /// wait for it (threaded mode); without it local mapping counts as always idle (it runs
-  /// synchronously).
+  /// wait for it; without it local mapping counts as always idle.
   void set_mapping_status(std::function<MappingStatus()> status) {
     mapping_status_ = std::move(status);
   }
