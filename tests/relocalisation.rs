@@ -164,9 +164,8 @@ fn check_relocalisation(
     // How far the relocalising keyframe's camera was from the recovered frame's (ground truth).
     let gt = read_tum(&seq.join("groundtruth.txt")).unwrap();
     let centre = |i: usize| gt.poses[i].world_from_cam.translation.vector;
-    let distance_to_recovered = |k: usize| {
-        plan[recovered].map_or(f64::INFINITY, |f| (centre(k) - centre(f)).norm())
-    };
+    let distance_to_recovered =
+        |k: usize| plan[recovered].map_or(f64::INFINITY, |f| (centre(k) - centre(f)).norm());
     let place_distance = kf_source.map_or(f64::INFINITY, distance_to_recovered);
     let recent_distance = keyframe_frames
         .iter()
