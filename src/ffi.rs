@@ -383,6 +383,14 @@ mod bridge {
         n_keyframes: i32,
         /// Map points after the frame.
         n_map_points: i32,
+        /// Keyframe decision: the reference keyframe's verified points seen by enough
+        /// keyframes (a keyframe is due when the inliers fall below 75 % of them).
+        n_reference_points: i32,
+        /// ... close keypoints (nearer than ThDepth) tracked (a keyframe is due when fewer
+        /// than 100 are tracked and more than 70 are not).
+        n_close_tracked: i32,
+        /// ... close keypoints not tracked.
+        n_close_untracked: i32,
         /// Relocalisation candidates tried (lost frames only; from the place-recognition
         /// database with a vocabulary, else the newest keyframes).
         n_place_candidates: i32,
@@ -465,6 +473,8 @@ mod bridge {
         points_from_matched_depth: i64,
         /// Keyframes culled as redundant.
         keyframes_culled: i64,
+        /// Keyframes mapped while another waited (their local BA left to the next).
+        keyframes_hurried: i64,
         /// Local bundle adjustments solved.
         bundle_adjustments: i64,
         /// Local bundle adjustments Ceres could not solve (the map was kept as it was).

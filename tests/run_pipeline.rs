@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{ate, rdhslam, rendered, run_json, BIN};
+use common::{ate, rdhslam, rendered, run_json, run_with_settings, BIN};
 use rdhslam::core::real_data::require_shared_data_dir;
 use rdhslam::core::{Distortion, PinholeCamera, Pose, Rig};
 use std::path::{Path, PathBuf};
@@ -159,23 +159,12 @@ fn walking_xyz_paper_rig_geometric_check_within_2_5_cm_and_better_than_trusting_
     let dir = tempfile::tempdir().unwrap();
     let seq = rendered("walking_xyz", FRAMES, &["--rig", "paper"]);
     let (m, nm, u, nu, masked) = masked_and_plain_ate(&seq, dir.path());
-    let settings = dir.path().join("static_unknown.yaml");
+    let trusted = dir.path().join("trusted");
     let s = rdhslam::pipeline::settings::RunSettings {
         unknown: rdhslam::mask::UnknownPolicy::Static,
         ..Default::default()
     };
-    std::fs::write(&settings, s.to_yaml()).unwrap();
-    let trusted = dir.path().join("trusted");
-    rdhslam(&[
-        "run",
-        seq.to_str().unwrap(),
-        trusted.to_str().unwrap(),
-        "--settings",
-        settings.to_str().unwrap(),
-        "--deterministic",
-        "--no-map",
-        "-q",
-    ]);
+    run_with_settings(&seq, &trusted, &s);
     let (t, _) = ate(&seq, &trusted);
     let frames = run_json(&masked)["per_frame"].as_array().unwrap().clone();
     let verified: i64 = frames
@@ -208,23 +197,12 @@ fn deterministic_mapping_delay_cuts_keyframes_among_walkers_without_losing_accur
     let dir = tempfile::tempdir().unwrap();
     let seq = rendered("walking_xyz", FRAMES, &["--rig", "paper"]);
     let run = |delay: i32| {
-        let settings = dir.path().join(format!("delay{delay}.yaml"));
+        let out = dir.path().join(format!("delay{delay}"));
         let s = rdhslam::pipeline::settings::RunSettings {
             mapping_delay_frames: delay,
             ..Default::default()
         };
-        std::fs::write(&settings, s.to_yaml()).unwrap();
-        let out = dir.path().join(format!("delay{delay}"));
-        rdhslam(&[
-            "run",
-            seq.to_str().unwrap(),
-            out.to_str().unwrap(),
-            "--settings",
-            settings.to_str().unwrap(),
-            "--deterministic",
-            "--no-map",
-            "-q",
-        ]);
+        run_with_settings(&seq, &out, &s);
         let (ate_m, tracked) = ate(&seq, &out);
         let made = run_json(&out)["keyframes_created"].as_i64().unwrap();
         (ate_m, tracked, made)

@@ -20,9 +20,14 @@ const CAM: Pinhole = Pinhole {
 };
 
 fn run_seven_scenes() -> (Trajectory, Vec<FrameStats>) {
+    let mut slam = SlamSystem::new(&SlamSettings::for_camera(CAM, 640, 480)).unwrap();
+    let stats = track_seven_scenes(&mut slam);
+    (slam.camera_trajectory(), stats)
+}
+
+fn track_seven_scenes(slam: &mut SlamSystem) -> Vec<FrameStats> {
     let root = require_shared_data_dir().join("7scenes-50");
     let seq = Sequence::open(&root, &SequenceOptions::default()).unwrap();
-    let mut slam = SlamSystem::new(&SlamSettings::for_camera(CAM, 640, 480)).unwrap();
     let mut stats = Vec::new();
     for i in 0..seq.len() {
         let frame = seq.load(i).unwrap();
@@ -35,7 +40,7 @@ fn run_seven_scenes() -> (Trajectory, Vec<FrameStats>) {
             .collect();
         stats.push(slam.track(&gray, &depth, None, frame.timestamp).unwrap());
     }
-    (slam.camera_trajectory(), stats)
+    stats
 }
 
 #[test]
@@ -69,6 +74,47 @@ fn seven_scenes_50_frames_tracked_with_small_ate_and_repeatable() {
 
     let (again, _) = run_seven_scenes();
     assert_eq!(again, estimate, "two runs on the same frames differ");
+}
+
+#[test]
+#[ignore = "needs real data in ../shared/data or $RDH_DATA_DIR"]
+fn a_keyframe_mapped_while_another_waits_leaves_its_local_ba_to_the_next() {
+    // With a mapping delay longer than the run nothing is mapped until the end, when every
+    // keyframe but the newest finds another waiting behind it.
+    let mut settings = SlamSettings::for_camera(CAM, 640, 480);
+    settings.mapping_delay_frames = 1000;
+    let mut slam = SlamSystem::new(&settings).unwrap();
+    let stats = track_seven_scenes(&mut slam);
+    let made = stats.iter().filter(|s| s.keyframe).count() as i64;
+    assert!(
+        stats.iter().all(|s| s.state == TrackingState::Ok),
+        "a frame was not tracked"
+    );
+    assert_eq!(
+        slam.mapping_stats().keyframes_processed,
+        0,
+        "mapped before the end"
+    );
+    slam.finish().unwrap();
+    let m = slam.mapping_stats();
+    println!(
+        "keyframes: {made} made, {} processed, {} hurried, {} local BAs",
+        m.keyframes_processed, m.keyframes_hurried, m.bundle_adjustments
+    );
+    assert!(made >= 3, "{made} keyframes: too few waited");
+    assert_eq!(m.keyframes_processed, made);
+    assert_eq!(m.keyframes_hurried, m.keyframes_processed - 1);
+    assert_eq!(m.bundle_adjustments, 1);
+    assert_eq!(slam.local_ba_records().len(), 1);
+
+    // At once (delay 0) no keyframe ever waits.
+    settings.mapping_delay_frames = 0;
+    let mut slam = SlamSystem::new(&settings).unwrap();
+    track_seven_scenes(&mut slam);
+    slam.finish().unwrap();
+    let m = slam.mapping_stats();
+    assert_eq!(m.keyframes_hurried, 0);
+    assert!(m.bundle_adjustments >= m.keyframes_processed - 2, "{m:?}");
 }
 
 #[test]

@@ -225,6 +225,8 @@ pub struct MappingStats {
     pub points_from_matched_depth: i64,
     /// Keyframes culled as redundant.
     pub keyframes_culled: i64,
+    /// Keyframes mapped while another waited (their local BA left to the next).
+    pub keyframes_hurried: i64,
     /// Local bundle adjustments solved.
     pub bundle_adjustments: i64,
     /// Local bundle adjustments Ceres could not solve (map kept as it was).
@@ -405,6 +407,7 @@ impl SlamSystem {
             points_triangulated: c.points_triangulated,
             points_from_matched_depth: c.points_from_matched_depth,
             keyframes_culled: c.keyframes_culled,
+            keyframes_hurried: c.keyframes_hurried,
             bundle_adjustments: c.bundle_adjustments,
             bundle_adjustment_failures: c.bundle_adjustment_failures,
             ba_outliers_removed: c.ba_outliers_removed,

@@ -195,6 +195,27 @@ pub fn largest_pose_differences(
         })
 }
 
+/// `rdhslam run SEQ OUT --deterministic --no-map -q` with `settings` written to `OUT.yaml`
+/// beside the output folder.
+pub fn run_with_settings(
+    seq: &std::path::Path,
+    out: &std::path::Path,
+    settings: &rdhslam::pipeline::settings::RunSettings,
+) {
+    let file = out.with_extension("yaml");
+    std::fs::write(&file, settings.to_yaml()).unwrap();
+    rdhslam(&[
+        "run",
+        seq.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--settings",
+        file.to_str().unwrap(),
+        "--deterministic",
+        "--no-map",
+        "-q",
+    ]);
+}
+
 /// The run.json a run wrote into `out`.
 pub fn run_json(out: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()

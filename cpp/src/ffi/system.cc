@@ -62,6 +62,9 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     out.n_points_verified = s.n_points_verified;
     out.n_keyframes = s.n_keyframes;
     out.n_map_points = s.n_map_points;
+    out.n_reference_points = s.n_reference_points;
+    out.n_close_tracked = s.n_close_tracked;
+    out.n_close_untracked = s.n_close_untracked;
     out.n_place_candidates = s.n_place_candidates;
     out.relocalised_keyframe = s.relocalised_keyframe;
     out.ms_extract = s.ms_extract;
@@ -129,6 +132,7 @@ MappingCounters SlamSystem::mapping_counters() const {
   out.points_triangulated = s.points_triangulated;
   out.points_from_matched_depth = s.points_from_matched_depth;
   out.keyframes_culled = s.keyframes_culled;
+  out.keyframes_hurried = s.keyframes_hurried;
   out.bundle_adjustments = s.bundle_adjustments;
   out.bundle_adjustment_failures = s.bundle_adjustment_failures;
   out.ba_outliers_removed = s.ba_outliers_removed;

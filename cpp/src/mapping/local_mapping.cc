@@ -24,7 +24,11 @@ void LocalMapping::process(map::Id keyframe, std::unique_lock<std::mutex>* lock)
   cull_recent_points(keyframe);
   if (settings_.triangulation) create_points_by_matching(keyframe);
   fuse_with_neighbours(keyframe);
-  if (settings_.local_bundle_adjustment) local_bundle_adjustment(keyframe, lock);
+  if (waiting_ && waiting_()) {
+    ++stats_.keyframes_hurried;
+  } else if (settings_.local_bundle_adjustment) {
+    local_bundle_adjustment(keyframe, lock);
+  }
   if (settings_.keyframe_culling) cull_keyframes(keyframe);
   ++stats_.keyframes_processed;
 }

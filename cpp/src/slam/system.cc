@@ -23,6 +23,7 @@ System::System(const SlamSettings& settings)
           map_access()),
       loop_(settings_, map_, map_access()) {
   if (settings_.deterministic) {
+    mapping_.set_keyframes_waiting([this] { return !scheduled_.empty(); });
     tracker_.set_mapping_status([this] {
       return tracking::MappingStatus{scheduled_.empty(),
                                      scheduled_.empty() ? 0 : scheduled_.size() - 1};
@@ -33,6 +34,10 @@ System::System(const SlamSettings& settings)
       return tracking::MappingStatus{queue_.empty() && !busy_, queue_.size()};
     });
     mapping_.set_abort_flag(&abort_ba_);
+    mapping_.set_keyframes_waiting([this] {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      return !queue_.empty();
+    });
     worker_ = std::thread([this] { mapping_loop(); });
   }
 }
@@ -72,12 +77,16 @@ void System::schedule(map::Id keyframe) {
   scheduled_.push_back({keyframe, start + settings_.mapping_delay_frames});
 }
 
+bool System::mapping_due(long frame) const {
+  return !scheduled_.empty() && (frame < 0 || scheduled_.front().due_frame <= frame);
+}
+
 System::MappingTime System::process_due(long frame) {
   MappingTime time;
-  if (scheduled_.empty() || (frame >= 0 && scheduled_.front().due_frame > frame)) return time;
+  if (!mapping_due(frame)) return time;
   const auto t0 = std::chrono::steady_clock::now();
   const double cpu0 = thread_cpu_ms();
-  while (!scheduled_.empty() && (frame < 0 || scheduled_.front().due_frame <= frame)) {
+  while (mapping_due(frame)) {
     const map::Id kf = scheduled_.front().keyframe;
     scheduled_.pop_front();
     process_now(kf);

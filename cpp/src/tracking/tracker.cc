@@ -183,7 +183,7 @@ bool Tracker::track_in_map(TrackStats& stats) {
   has_velocity_ = state_ == TrackingState::Ok;
   if (has_velocity_) velocity_ = current_.cam_from_world * last_.cam_from_world.inverse();
   const auto t2 = Clock::now();
-  if (!localisation_only_ && need_keyframe()) {
+  if (!localisation_only_ && need_keyframe(stats)) {
     create_keyframe();
     stats.keyframe = true;
     stats.ms_keyframe = ms_since(t2);
@@ -437,7 +437,7 @@ void Tracker::mark_unverified(map::Id point, std::size_t keypoint) {
   if (map::MapPoint* mp = map_.point(point)) mp->unverified = true;
 }
 
-bool Tracker::need_keyframe() const {
+bool Tracker::need_keyframe(TrackStats& stats) const {
   const map::KeyFrame* ref = map_.keyframe(reference_);
   if (ref == nullptr) return true;
   const std::size_t n_kf = map_.good_keyframes();
@@ -462,6 +462,9 @@ bool Tracker::need_keyframe() const {
       ++untracked_close;
     }
   }
+  stats.n_reference_points = ref_matches;
+  stats.n_close_tracked = tracked_close;
+  stats.n_close_untracked = untracked_close;
   const bool need_close = tracked_close < 100 && untracked_close > 70;
   const double ref_ratio = n_kf < 2 ? 0.4 : 0.75;
   const long since = current_.index - last_keyframe_frame_;

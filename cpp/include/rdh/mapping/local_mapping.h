@@ -2,11 +2,13 @@
 // keyframe: insert it (observations of the points tracking matched, covisibility edges),
 // cull recent points that tracking rarely finds, fuse duplicated points with the neighbours,
 // local bundle adjustment (Ceres: the keyframe and its strongest covisible keyframes and their
-// points move, the strongest other observers of those points are fixed; both sets capped, see
+// points move, the strongest other observers of those points are fixed; see
 // local_bundle_adjustment.cc), and cull keyframes whose points are seen by at least three other
-// keyframes. New points come from depth, made by the tracker when
-// it creates the keyframe (RGB-D: every close keypoint), and from the keyframe's other keypoints
-// matched in its neighbours (rdh/mapping/triangulation.h).
+// keyframes. When another keyframe already waits, the local BA is left to it (ORB-SLAM2's
+// mapping thread skips it then too): its window covers this one, and a mapping stage that has
+// fallen behind would otherwise fall further behind. New points come from depth, made by the
+// tracker when it creates the keyframe (RGB-D: every close keypoint), and from the keyframe's
+// other keypoints matched in its neighbours (rdh/mapping/triangulation.h).
 #pragma once
 
 #include "rdh/map/map.h"
@@ -15,6 +17,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <utility>
 #include <vector>
@@ -62,6 +65,9 @@ struct MappingStats {
   long points_triangulated = 0;
   long points_from_matched_depth = 0;
   long keyframes_culled = 0;
+  /// Keyframes mapped while another waited: their local BA was left to the next one, as a
+  /// mapping thread that has fallen behind does.
+  long keyframes_hurried = 0;
   long bundle_adjustments = 0;
   long bundle_adjustment_failures = 0;
   long ba_outliers_removed = 0;
@@ -81,6 +87,10 @@ class LocalMapping {
   /// adjustment stops after its current iteration and keeps what it reached.
   void set_abort_flag(const std::atomic<bool>* abort) { abort_ = abort; }
 
+  /// Asked between stages: true when another keyframe waits to be mapped (both modes; in
+  /// deterministic mode the schedule's queue answers, so the answer is the same every run).
+  void set_keyframes_waiting(std::function<bool()> waiting) { waiting_ = std::move(waiting); }
+
   const MappingStats& stats() const { return stats_; }
   const std::vector<LocalBaRecord>& ba_records() const { return ba_records_; }
 
@@ -99,6 +109,7 @@ class LocalMapping {
   MappingStats stats_;
   std::vector<LocalBaRecord> ba_records_;
   const std::atomic<bool>* abort_ = nullptr;
+  std::function<bool()> waiting_;
 };
 
 }  // namespace rdh::mapping

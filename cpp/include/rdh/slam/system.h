@@ -126,6 +126,8 @@ class System {
   /// Deterministic mode: local mapping and loop detection of one keyframe, now.
   void process_now(map::Id keyframe);
   void schedule(map::Id keyframe);
+  /// A scheduled keyframe is due by `frame` (any of them with `frame` < 0).
+  bool mapping_due(long frame) const;
   /// Processes the scheduled keyframes due by `frame` (all of them with `frame` < 0).
   MappingTime process_due(long frame);
   void mapping_loop();

@@ -51,6 +51,12 @@ struct TrackStats {
   int n_points_verified = 0;
   int n_keyframes = 0;
   int n_map_points = 0;
+  /// Keyframe decision (tracked frames): the reference keyframe's verified points that enough
+  /// keyframes observe (the inliers are compared with them), and the close keypoints tracked
+  /// and not tracked.
+  int n_reference_points = 0;
+  int n_close_tracked = 0;
+  int n_close_untracked = 0;
   /// Relocalisation (lost frames only): candidate keyframes from the place-recognition
   /// database (or the newest keyframes without a vocabulary), and the one that gave the pose
   /// (-1 when none).
@@ -148,7 +154,8 @@ class Tracker {
   void check_unverified_points(TrackStats& stats);
   /// Mark the points just made from keypoints the thermal camera did not see.
   void mark_unverified(map::Id point, std::size_t keypoint);
-  bool need_keyframe() const;
+  /// The keyframe decision; writes what it weighed into `stats`.
+  bool need_keyframe(TrackStats& stats) const;
   void create_keyframe();
   int optimise_pose();
   void drop_outliers();
