@@ -154,7 +154,7 @@ pub fn bundle_adjust(
         bf: settings.bf,
         deterministic: settings.deterministic,
     };
-    let r = ffi::bundle_adjust(&ps, &pts, &obs, &camera.into(), &s)?;
+    let r = ffi::bundle_adjust(&ps, &pts, &obs, camera, &s)?;
     Ok(BaResult {
         // A pose C++ did not move (fixed or unobserved) comes back as the caller's own value:
         // the angle-axis round trip is not bit-exact.
@@ -211,12 +211,7 @@ pub fn check_ba_jacobian(
     bf: f64,
     cam_from_world: &Isometry3<f64>,
 ) -> Result<BaJacobianCheck, SlamError> {
-    let c = ffi::check_ba_jacobian(
-        &observation.into(),
-        &camera.into(),
-        bf,
-        &to_vector(cam_from_world),
-    )?;
+    let c = ffi::check_ba_jacobian(&observation.into(), camera, bf, &to_vector(cam_from_world))?;
     Ok(BaJacobianCheck {
         pose: check_from(&c.pose),
         point: check_from(&c.point),

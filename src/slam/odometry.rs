@@ -106,7 +106,7 @@ impl RgbdOdometry {
             pnp_confidence: settings.pnp_confidence,
             min_inliers: settings.min_inliers,
         };
-        let inner = ffi::new_rgbd_odometry(&camera.into(), &orb.into(), &s)?;
+        let inner = ffi::new_rgbd_odometry(camera, &orb.into(), &s)?;
         if inner.is_null() {
             return Err(SlamError::Backend(
                 "new_rgbd_odometry returned no odometry".to_owned(),

@@ -14,29 +14,8 @@ use super::SlamError;
 use crate::ffi;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-/// Pinhole intrinsics, pixels.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Pinhole {
-    /// Focal length along x.
-    pub fx: f64,
-    /// Focal length along y.
-    pub fy: f64,
-    /// Principal point x.
-    pub cx: f64,
-    /// Principal point y.
-    pub cy: f64,
-}
-
-impl From<&Pinhole> for ffi::PinholeParams {
-    fn from(c: &Pinhole) -> Self {
-        Self {
-            fx: c.fx,
-            fy: c.fy,
-            cx: c.cx,
-            cy: c.cy,
-        }
-    }
-}
+/// Pinhole intrinsics, pixels: the bridge's own struct, so the one type crosses as it is.
+pub use crate::ffi::PinholeParams as Pinhole;
 
 /// One observation of a fixed world point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -148,7 +127,7 @@ pub fn optimize_pose(
         robust: settings.robust,
         bf: settings.bf,
     };
-    let r = ffi::optimize_pose(&obs, &camera.into(), &to_vector(initial), &s)?;
+    let r = ffi::optimize_pose(&obs, camera, &to_vector(initial), &s)?;
     Ok(PoseEstimate {
         cam_from_world: from_vector(&r.cam_from_world),
         inliers: r.inliers,
@@ -183,7 +162,7 @@ pub fn check_reprojection_jacobian(
 ) -> Result<JacobianCheck, SlamError> {
     let c = ffi::check_reprojection_jacobian(
         &observation.into(),
-        &camera.into(),
+        camera,
         bf,
         &to_vector(cam_from_world),
     )?;

@@ -457,7 +457,7 @@ pub(super) fn to_ffi_settings(settings: &SlamSettings) -> Result<ffi::SlamSettin
             .map_err(|_| SlamError::InvalidArgument(format!("image {what} {v} is too large")))
     };
     Ok(ffi::SlamSettings {
-        camera: (&settings.camera).into(),
+        camera: settings.camera,
         width: size(settings.width, "width")?,
         height: size(settings.height, "height")?,
         bf: settings.bf,

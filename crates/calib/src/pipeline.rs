@@ -96,7 +96,10 @@ pub struct Progress<'a> {
 pub fn read_gray(path: &Path) -> Result<Image<u8>> {
     match read_rgb(path) {
         Ok(rgb) => to_gray(&rgb),
-        Err(CoreError::Image { message, .. }) if message.contains("8 bits per channel") => {
+        Err(CoreError::PixelFormat {
+            bits_per_channel: 16,
+            ..
+        }) => {
             let deep = read_depth_png(path)?;
             let mut values: Vec<u16> = deep.data.iter().copied().filter(|v| *v > 0).collect();
             values.sort_unstable();

@@ -49,6 +49,21 @@ pub enum CoreError {
         /// What is wrong with it.
         message: String,
     },
+    /// An image that decodes but holds another pixel format than its reader takes.
+    #[error("{path}: {what} must be {expected}, found {found}")]
+    PixelFormat {
+        /// The image file.
+        path: PathBuf,
+        /// What the image was read as (`depth`, `colour`, ...).
+        what: &'static str,
+        /// The formats the reader takes.
+        expected: &'static str,
+        /// The image's format as decoded (`L16`, `Rgba16`, ...).
+        found: String,
+        /// Bits per channel of the image as decoded, for callers that read other depths
+        /// another way.
+        bits_per_channel: u8,
+    },
     /// A sequence folder that is structurally unusable.
     #[error("{path}: {message}")]
     Sequence {

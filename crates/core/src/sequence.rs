@@ -376,6 +376,26 @@ fn decode(path: &Path) -> Result<image::DynamicImage> {
     })
 }
 
+fn bits_per_channel(image: &image::DynamicImage) -> u8 {
+    let color = image.color();
+    8 * color.bytes_per_pixel() / color.channel_count()
+}
+
+fn pixel_format(
+    path: &Path,
+    what: &'static str,
+    expected: &'static str,
+    image: &image::DynamicImage,
+) -> CoreError {
+    CoreError::PixelFormat {
+        path: path.to_path_buf(),
+        what,
+        expected,
+        found: format!("{:?}", image.color()),
+        bits_per_channel: bits_per_channel(image),
+    }
+}
+
 /// Read a 16-bit depth PNG; 65535 is read as 0 (no measurement).
 pub fn read_depth_png(path: &Path) -> Result<DepthMmImage> {
     match decode(path)? {
@@ -388,21 +408,15 @@ pub fn read_depth_png(path: &Path) -> Result<DepthMmImage> {
                 .collect();
             Image::from_vec(w as usize, h as usize, 1, data)
         }
-        other => Err(CoreError::Image {
-            path: path.to_path_buf(),
-            message: format!("depth must be a 16-bit grey PNG, found {:?}", other.color()),
-        }),
+        other => Err(pixel_format(path, "depth", "a 16-bit grey PNG", &other)),
     }
 }
 
 /// Read a colour image as 8-bit RGB.
 pub fn read_rgb(path: &Path) -> Result<RgbImage> {
     let img = decode(path)?;
-    if img.color().bytes_per_pixel() / img.color().channel_count() != 1 {
-        return Err(CoreError::Image {
-            path: path.to_path_buf(),
-            message: format!("colour must be 8 bits per channel, found {:?}", img.color()),
-        });
+    if bits_per_channel(&img) != 8 {
+        return Err(pixel_format(path, "colour", "8 bits per channel", &img));
     }
     let rgb = img.into_rgb8();
     let (w, h) = rgb.dimensions();
@@ -422,14 +436,12 @@ pub fn read_thermal(path: &Path, encoding: Option<ThermalEncoding>) -> Result<Th
             ThermalImage::Counts16(Image::from_vec(w as usize, h as usize, 1, img.into_raw())?)
         }
         other => {
-            return Err(CoreError::Image {
-                path: path.to_path_buf(),
-                message: format!(
-                    "a thermal image must be 8-bit grey (video) or 16-bit grey (radiometric), \
-                     found {:?}",
-                    other.color()
-                ),
-            })
+            return Err(pixel_format(
+                path,
+                "a thermal image",
+                "8-bit grey (video) or 16-bit grey (radiometric)",
+                &other,
+            ))
         }
     };
     match (encoding, &image) {
@@ -466,10 +478,7 @@ pub fn read_gray_png(path: &Path) -> Result<GrayImage> {
             let (w, h) = img.dimensions();
             Image::from_vec(w as usize, h as usize, 1, img.into_raw())
         }
-        other => Err(CoreError::Image {
-            path: path.to_path_buf(),
-            message: format!("expected an 8-bit grey PNG, found {:?}", other.color()),
-        }),
+        other => Err(pixel_format(path, "the image", "an 8-bit grey PNG", &other)),
     }
 }
 
@@ -648,6 +657,52 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("16-bit"), "{e}");
+    }
+
+    #[test]
+    fn a_wrong_pixel_format_is_its_own_error_with_the_bit_depth() {
+        let dir = tempfile::tempdir().unwrap();
+        // Written by the image crate itself, not by this module's writers.
+        let rgb16 = dir.path().join("rgb16.png");
+        image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(2, 1, vec![1u16, 2, 3, 4, 5, 6])
+            .unwrap()
+            .save(&rgb16)
+            .unwrap();
+        let depth8 = dir.path().join("depth8.png");
+        image::GrayImage::from_raw(2, 1, vec![7u8, 8])
+            .unwrap()
+            .save(&depth8)
+            .unwrap();
+        let cases = [
+            (read_rgb(&rgb16).map(|_| ()).unwrap_err(), "colour", 16),
+            (read_depth_png(&depth8).map(|_| ()).unwrap_err(), "depth", 8),
+            (
+                read_gray_png(&rgb16).map(|_| ()).unwrap_err(),
+                "the image",
+                16,
+            ),
+            (
+                read_thermal(&rgb16, None).map(|_| ()).unwrap_err(),
+                "a thermal image",
+                16,
+            ),
+        ];
+        for (e, role, bits) in cases {
+            let text = e.to_string();
+            match e {
+                CoreError::PixelFormat {
+                    path,
+                    what,
+                    bits_per_channel,
+                    ..
+                } => {
+                    assert_eq!((what, bits_per_channel), (role, bits), "{text}");
+                    assert!(path.ends_with("rgb16.png") || path.ends_with("depth8.png"));
+                    assert!(text.contains(&path.display().to_string()), "{text}");
+                }
+                other => panic!("expected a pixel-format error, got {other}"),
+            }
+        }
     }
 
     #[test]

@@ -240,7 +240,7 @@ pub fn fit_loop_transform(
     };
     let c: Vec<ffi::Vec3> = in_camera.iter().map(v).collect();
     let w: Vec<ffi::Vec3> = in_world.iter().map(v).collect();
-    let r = ffi::fit_loop_transform(&c, &w, &camera.into(), bf)?;
+    let r = ffi::fit_loop_transform(&c, &w, camera, bf)?;
     Ok(LoopTransform {
         found: r.found,
         cam_from_world: from_vector(&r.cam_from_world),
