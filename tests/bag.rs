@@ -199,7 +199,7 @@ fn check_raw_container(
 }
 
 #[test]
-fn jpeg_colour_and_compressed_depth_stay_within_ten_percent_of_the_ate() {
+fn jpeg_colour_and_compressed_depth_cost_at_most_ten_percent_of_ate() {
     let f = fixture();
     let bag = f.dir.join("compressed.bag");
     seq2bag(
@@ -236,8 +236,12 @@ fn jpeg_colour_and_compressed_depth_stay_within_ten_percent_of_the_ate() {
         (compressed / folder - 1.0) * 100.0
     );
     assert!(n + 3 >= n_folder, "{n} vs {n_folder} poses");
+    // One-sided: lossy input may not cost accuracy. A lower ATE is no failure of the decoders:
+    // two runs on inputs that differ by JPEG noise take different keyframe decisions early
+    // and end 25 % apart either way (measured 1.74 vs 2.38 cm and 2.30 vs 2.34 cm on these
+    // frames with two schedules of local mapping).
     assert!(
-        (compressed - folder).abs() <= 0.10 * folder,
+        compressed <= 1.10 * folder,
         "ATE {compressed} m vs {folder} m"
     );
     let _ = std::fs::remove_file(&bag);
