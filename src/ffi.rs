@@ -1084,5 +1084,6 @@ unsafe impl Sync for bridge::Vocabulary {}
 unsafe impl Send for bridge::PlaceDatabase {}
 
 pub(crate) use bridge::*;
-/// The tracking record, its codes and the pinhole are also the library's own types (see `crate::slam`).
+/// The tracking record, its codes and the pinhole are also the library's own types (see
+/// `crate::slam`).
 pub use bridge::{PinholeParams, SlamFrameStats, TrackingMethod, TrackingState};
