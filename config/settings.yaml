@@ -18,6 +18,9 @@ Depth.min: 0.100000
 Depth.max: 8.000000
 # Depth-backed keypoints the first keyframe needs.
 Tracking.minInitPoints: 500
+# A lost tracker tries relocalisation for this many frames, then starts a new map (chained to
+# the last pose by the motion model; loop closing merges it with the old one); 0 = never.
+Tracking.relocalisationFrames: 0
 # Reference-keyframe matching: ratio test, and the paper's 2x-minimum-distance rejection (0/1).
 Tracking.bruteForceRatio: 0.750000
 Tracking.minDistanceRejection: 0

@@ -287,6 +287,8 @@ mod bridge {
         orb: OrbSettings,
         /// Depth-backed keypoints needed to initialise.
         min_init_points: i32,
+        /// Frames a lost tracker relocalises before it starts a new map (0 = never).
+        relocalisation_frames: i32,
         /// A keyframe is due after at most this many frames.
         max_frames_between_keyframes: i32,
         /// ... and not before this many.
@@ -338,6 +340,9 @@ mod bridge {
         /// Found again after being lost (place recognition with the vocabulary, else the
         /// newest keyframes).
         Relocalisation,
+        /// Lost for longer than relocalisation tries: this frame started a new map, its pose
+        /// the motion model's across the gap.
+        NewMap,
     }
 
     /// Values of the feature mask `track` reads (C++ `rdh::tracking::MaskValue`).
@@ -974,6 +979,8 @@ mod bridge {
         graph_edges: i32,
         /// Global BA finished and was applied.
         global_ba_done: bool,
+        /// The loop joined two maps (a new one the tracker started after a lost stretch).
+        merged_maps: bool,
         /// Correction and pose graph, ms.
         ms_correction: f64,
         /// Global BA, ms.

@@ -9,7 +9,7 @@
 //! temporary name and renamed.
 
 use super::{FrameRecord, RunConfig, RunEnd, RunOutput};
-use crate::slam::TrackingState;
+use crate::slam::{LoopEvent, TrackingMethod, TrackingState};
 use anyhow::Result;
 use rdh_core::atomic::write_atomic;
 use rdh_core::trajectory_file::{write_trajectory, TrajectoryFormat};
@@ -112,6 +112,7 @@ pub fn run_json(config: &RunConfig, output: &RunOutput, wall_s: f64) -> Value {
         "map_points": frames.last().map_or(0, |f| f.slam.n_map_points),
         "local_mapping": output.mapping,
         "local_ba": local_ba_json(&output.local_ba),
+        "maps": maps_json(frames, &output.loop_events),
         "loop_closing": {
             "enabled": config.settings.loop_closing,
             "counters": output.loop_counters,
@@ -180,6 +181,17 @@ pub fn warnings(config: &RunConfig, output: &RunOutput) -> Vec<String> {
             frames.len()
         ));
     }
+    let maps = MapCounts::of(frames, &output.loop_events);
+    if maps.maps() > 1 {
+        out.push(format!(
+            "tracking started {} new map(s) after lost stretches (frames {:?}); {} of them are \
+             still apart at the end, chained to the map before only by the motion model across \
+             the gap (run.json: maps)",
+            maps.new_map_frames.len(),
+            maps.new_map_frames,
+            maps.maps() - 1,
+        ));
+    }
     if !output.skipped.is_empty() {
         out.push(format!(
             "{} frames could not be read and were skipped (run.json: skipped_frames)",
@@ -218,4 +230,43 @@ pub fn write_outputs(
     let text = serde_json::to_string_pretty(&run_json(config, output, wall_s))?;
     write_atomic(&out.join("run.json"), text.as_bytes())?;
     Ok(())
+}
+
+/// The maps of a run: the first, one per frame that started a new map after a lost stretch,
+/// less one per loop that merged two.
+struct MapCounts {
+    new_map_frames: Vec<usize>,
+    merges: usize,
+}
+
+impl MapCounts {
+    fn of(frames: &[FrameRecord], loops: &[LoopEvent]) -> Self {
+        Self {
+            new_map_frames: frames
+                .iter()
+                .filter(|f| f.slam.method == TrackingMethod::NewMap)
+                .map(|f| f.index)
+                .collect(),
+            merges: loops.iter().filter(|l| l.merged_maps).count(),
+        }
+    }
+
+    /// Maps at the end of the run.
+    fn maps(&self) -> usize {
+        (1 + self.new_map_frames.len()).saturating_sub(self.merges)
+    }
+}
+
+fn maps_json(frames: &[FrameRecord], loops: &[LoopEvent]) -> Value {
+    let m = MapCounts::of(frames, loops);
+    json!({
+        "new_map_frames": m.new_map_frames,
+        "merges": m.merges,
+        "merge_frames": loops
+            .iter()
+            .filter(|l| l.merged_maps)
+            .map(|l| l.frame_index)
+            .collect::<Vec<_>>(),
+        "maps_at_end": m.maps(),
+    })
 }

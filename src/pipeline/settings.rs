@@ -80,6 +80,8 @@ pub struct RunSettings {
     pub max_depth: f64,
     /// `Tracking.minInitPoints`.
     pub min_init_points: i32,
+    /// `Tracking.relocalisationFrames` ([`SlamSettings::relocalisation_frames`]).
+    pub relocalisation_frames: i32,
     /// `Tracking.bruteForceRatio`.
     pub brute_force_ratio: f32,
     /// `Tracking.minDistanceRejection` (the paper's 2x-minimum-distance rejection).
@@ -131,6 +133,7 @@ impl Default for RunSettings {
             min_depth: core.min_depth,
             max_depth: core.max_depth,
             min_init_points: core.min_init_points,
+            relocalisation_frames: core.relocalisation_frames,
             brute_force_ratio: core.brute_force_ratio,
             min_distance_rejection: core.min_distance_rejection,
             local_bundle_adjustment: core.local_bundle_adjustment,
@@ -189,6 +192,7 @@ impl RunSettings {
             min_depth: r.real("Depth.min")?,
             max_depth: r.real("Depth.max")?,
             min_init_points: int("Tracking.minInitPoints")?,
+            relocalisation_frames: int("Tracking.relocalisationFrames")?,
             brute_force_ratio: r.real("Tracking.bruteForceRatio")? as f32,
             min_distance_rejection: r.flag("Tracking.minDistanceRejection")?,
             local_bundle_adjustment: r.flag("LocalMapping.bundleAdjustment")?,
@@ -225,6 +229,15 @@ impl RunSettings {
         if s.fps < 1 {
             return bad("Camera.fps", "must be >= 1");
         }
+        if !(10..=100_000).contains(&s.min_init_points) {
+            return bad("Tracking.minInitPoints", "must be 10..=100000 keypoints");
+        }
+        if !(0..=100_000).contains(&s.relocalisation_frames) {
+            return bad(
+                "Tracking.relocalisationFrames",
+                "must be 0..=100000 frames (0 = never start a new map)",
+            );
+        }
         if !(0..=1000).contains(&s.mapping_delay_frames) {
             return bad("LocalMapping.deterministicDelay", "must be 0..=1000 frames");
         }
@@ -257,6 +270,9 @@ impl RunSettings {
              Depth.max: {:.6}\n\
              # Depth-backed keypoints the first keyframe needs.\n\
              Tracking.minInitPoints: {}\n\
+             # A lost tracker tries relocalisation for this many frames, then starts a new map (chained to\n\
+             # the last pose by the motion model; loop closing merges it with the old one); 0 = never.\n\
+             Tracking.relocalisationFrames: {}\n\
              # Reference-keyframe matching: ratio test, and the paper's 2x-minimum-distance rejection (0/1).\n\
              Tracking.bruteForceRatio: {:.6}\n\
              Tracking.minDistanceRejection: {}\n\
@@ -294,6 +310,7 @@ impl RunSettings {
             self.min_depth,
             self.max_depth,
             self.min_init_points,
+            self.relocalisation_frames,
             self.brute_force_ratio,
             b(self.min_distance_rejection),
             b(self.local_bundle_adjustment),
@@ -338,6 +355,7 @@ impl RunSettings {
         s.min_depth = self.min_depth;
         s.max_depth = self.max_depth;
         s.min_init_points = self.min_init_points;
+        s.relocalisation_frames = self.relocalisation_frames;
         s.max_frames_between_keyframes = self.fps;
         s.brute_force_ratio = self.brute_force_ratio;
         s.min_distance_rejection = self.min_distance_rejection;

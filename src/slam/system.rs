@@ -51,8 +51,13 @@ pub struct SlamSettings {
     pub close_depth: f64,
     /// ORB extractor.
     pub orb: OrbSettings,
-    /// Depth-backed keypoints needed to initialise the map.
+    /// Depth-backed keypoints needed to initialise the map (and to start a new one).
     pub min_init_points: i32,
+    /// A lost tracker tries relocalisation for this many frames; then the next frame with
+    /// `min_init_points` depth-backed keypoints starts a new map, chained to the last tracked
+    /// pose by the motion model, which loop closing merges with the old map when it recognises
+    /// a place (0 = relocalise only).
+    pub relocalisation_frames: i32,
     /// A keyframe is due after at most this many frames (ORB-SLAM2: `Camera.fps`).
     pub max_frames_between_keyframes: i32,
     /// ... and not before this many.
@@ -102,6 +107,7 @@ impl SlamSettings {
             close_depth: DEFAULT_TH_DEPTH * baseline,
             orb: OrbSettings::default(),
             min_init_points: 500,
+            relocalisation_frames: 0,
             max_frames_between_keyframes: 30,
             min_frames_between_keyframes: 0,
             brute_force_ratio: 0.75,
@@ -147,6 +153,7 @@ impl TrackingMethod {
             TrackingMethod::ReferenceKeyframe => "ReferenceKeyframe",
             TrackingMethod::Initialisation => "Initialisation",
             TrackingMethod::Relocalisation => "Relocalisation",
+            TrackingMethod::NewMap => "NewMap",
             _ => return None,
         })
     }
@@ -466,6 +473,7 @@ pub(super) fn to_ffi_settings(settings: &SlamSettings) -> Result<ffi::SlamSettin
         close_depth: settings.close_depth,
         orb: (&settings.orb).into(),
         min_init_points: settings.min_init_points,
+        relocalisation_frames: settings.relocalisation_frames,
         max_frames_between_keyframes: settings.max_frames_between_keyframes,
         min_frames_between_keyframes: settings.min_frames_between_keyframes,
         brute_force_ratio: settings.brute_force_ratio,

@@ -4,6 +4,8 @@
 // test, also in the binaries that do not allow unwrap crate-wide.
 #![allow(dead_code, clippy::unwrap_used)]
 
+pub mod recut;
+
 /// SplitMix64: a tiny deterministic generator for synthetic test data.
 pub struct Rng(pub u64);
 

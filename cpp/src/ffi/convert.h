@@ -35,6 +35,7 @@ inline rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
   out.close_depth = s.close_depth;
   out.orb = to_orb_settings(s.orb);
   out.min_init_points = s.min_init_points;
+  out.relocalisation_frames = s.relocalisation_frames;
   out.max_frames_between_keyframes = s.max_frames_between_keyframes;
   out.min_frames_between_keyframes = s.min_frames_between_keyframes;
   out.brute_force_ratio = s.brute_force_ratio;

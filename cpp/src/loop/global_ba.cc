@@ -13,8 +13,8 @@ GlobalBaProblem gather_global_ba(const map::Map& map) {
     if (kf.bad) continue;
     pose_index[id] = p.poses.size();
     p.keyframes.push_back(id);
-    // The first good keyframe holds the gauge.
-    p.poses.push_back(map::ba_pose(kf, p.poses.empty()));
+    // The first good keyframe holds the gauge, and each map not yet merged its own.
+    p.poses.push_back(map::ba_pose(kf, p.poses.empty() || kf.anchors_map));
   }
   for (const auto& [pid, mp] : map.points()) {
     // Unverified points (geometric check) may lie on people: they must not move the poses.

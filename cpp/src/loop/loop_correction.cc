@@ -7,9 +7,11 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <set>
+#include <vector>
 
 namespace rdh::loop {
 namespace {
@@ -17,6 +19,10 @@ namespace {
 constexpr double kFuseRadius = 4.0;
 /// Covisibility edges of the essential graph (ORB-SLAM2: 100 shared points).
 constexpr int kEssentialCovisibility = 100;
+/// Weight of a spanning-tree edge across a lost stretch (its relative pose is the motion
+/// model's guess): against the unit weight of the edges on either side, the loop's correction
+/// goes into the gap and the maps on both sides keep their shape.
+constexpr double kGapEdgeWeight = 0.01;
 
 }  // namespace
 
@@ -24,6 +30,8 @@ void LoopClosing::correct_loop(map::Id keyframe, const LoopMatch& match, LoopEve
   map_.bump_pose_epoch();
   const auto t0 = std::chrono::steady_clock::now();
   map::KeyFrame* kf = map_.keyframe(keyframe);
+  const long own_map = kf->map_id;
+  const long loop_map = map_.keyframe(match.loop_keyframe)->map_id;
   const map::Isometry old_pose = kf->cam_from_world;
   const map::Isometry& new_pose = match.cam_from_world;
   const map::Isometry delta = old_pose * new_pose.inverse();
@@ -102,6 +110,8 @@ void LoopClosing::correct_loop(map::Id keyframe, const LoopMatch& match, LoopEve
   loop_connections[keyframe].insert(match.loop_keyframe);
   loop_edges_.emplace_back(keyframe, match.loop_keyframe);
   optimise_essential_graph(match.loop_keyframe, uncorrected, loop_connections, event);
+  if (own_map != loop_map) merge_maps(std::min(own_map, loop_map), std::max(own_map, loop_map));
+  event.merged_maps = own_map != loop_map;
   event.ms_correction =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -125,7 +135,7 @@ void LoopClosing::optimise_essential_graph(
   }
   std::set<std::pair<std::size_t, std::size_t>> added;
   std::vector<PoseGraphEdge> edges;
-  const auto add = [&](map::Id a, map::Id b, bool use_current) {
+  const auto add = [&](map::Id a, map::Id b, bool use_current, double weight) {
     const auto ia = index.find(a);
     const auto ib = index.find(b);
     if (ia == index.end() || ib == index.end() || a == b) return;
@@ -136,18 +146,19 @@ void LoopClosing::optimise_essential_graph(
     e.j = ib->second;
     const auto& src = use_current ? poses : measured;
     e.i_from_j = src[e.i] * src[e.j].inverse();
+    e.weight = weight;
     edges.push_back(e);
   };
   // Loop edges first: across the loop the corrected poses are the measurement.
   for (const auto& [a, others] : loop_connections) {
-    for (map::Id b : others) add(a, b, true);
+    for (map::Id b : others) add(a, b, true, 1.0);
   }
-  for (const auto& [a, b] : loop_edges_) add(a, b, false);
+  for (const auto& [a, b] : loop_edges_) add(a, b, false, 1.0);
   for (map::Id id : ids) {
     const map::KeyFrame* kf = map_.keyframe(id);
-    add(id, kf->parent, false);
+    add(id, kf->parent, false, kf->bridges_gap ? kGapEdgeWeight : 1.0);
     for (const auto& [other, weight] : kf->connections) {
-      if (weight >= kEssentialCovisibility) add(id, other, false);
+      if (weight >= kEssentialCovisibility) add(id, other, false, 1.0);
     }
   }
   event.graph_keyframes = static_cast<int>(ids.size());
@@ -176,6 +187,27 @@ void LoopClosing::optimise_essential_graph(
     const std::size_t k = index[ref];
     mp->position = poses[k].inverse() * (before[k] * mp->position);
     map_.update_normal_and_depth(pid);
+  }
+}
+
+void LoopClosing::merge_maps(long kept, long merged) {
+  std::vector<map::Id> ids;
+  for (const auto& [id, kf] : map_.keyframes()) ids.push_back(id);
+  for (map::Id id : ids) {
+    map::KeyFrame* kf = map_.keyframe(id);
+    if (kf->map_id != merged) continue;
+    kf->map_id = kept;
+    // The kept map's first keyframe holds the gauge of both now.
+    kf->anchors_map = false;
+  }
+  // A gap whose two sides are now one map is no longer a guess: the essential graph has just
+  // placed both sides.
+  for (map::Id id : ids) {
+    map::KeyFrame* kf = map_.keyframe(id);
+    const map::KeyFrame* parent = map_.keyframe(kf->parent);
+    if (kf->bridges_gap && parent != nullptr && parent->map_id == kf->map_id) {
+      kf->bridges_gap = false;
+    }
   }
 }
 

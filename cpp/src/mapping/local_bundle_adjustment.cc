@@ -47,7 +47,9 @@ LocalBaProblem LocalMapping::gather_local_ba(map::Id keyframe) const {
   for (map::Id id : window) {
     pose_index[id] = p.poses.size();
     p.keyframes.push_back(id);
-    p.poses.push_back(map::ba_pose(*map_.keyframe(id), id == first));
+    const map::KeyFrame& kf = *map_.keyframe(id);
+    // A map's first keyframe holds the gauge, as the first keyframe does for the first map.
+    p.poses.push_back(map::ba_pose(kf, id == first || kf.anchors_map));
   }
   std::map<map::Id, std::size_t> point_index;
   for (map::Id id : window) {

@@ -118,7 +118,11 @@ void LocalMapping::fuse_with_neighbours(map::Id keyframe) {
 void LocalMapping::cull_keyframes(map::Id keyframe) {
   for (map::Id id : map_.best_covisibles(keyframe, 0)) {
     const map::KeyFrame* kf = map_.keyframe(id);
-    if (kf == nullptr || kf->bad || id == map_.keyframes().begin()->first) continue;
+    // A map's first keyframe stays: it anchors its map, or links it to the map before a gap.
+    if (kf == nullptr || kf->bad || kf->bridges_gap || kf->anchors_map ||
+        id == map_.keyframes().begin()->first) {
+      continue;
+    }
     int n_points = 0;
     int redundant = 0;
     for (std::size_t i = 0; i < kf->points.size(); ++i) {

@@ -26,6 +26,7 @@ void validate(const SlamSettings& s) {
     bad("keyframe spacing must be >= 1 (max) and >= 0 (min)");
   }
   if (s.mapping_delay_frames < 0) bad("the mapping delay must be >= 0 frames");
+  if (s.relocalisation_frames < 0) bad("the relocalisation frames must be >= 0");
   if (!(s.brute_force_ratio > 0 && s.brute_force_ratio <= 1)) {
     bad("the brute-force ratio must be in (0, 1]");
   }

@@ -6,6 +6,8 @@
 #include "rdh/tracking/projection_search.h"
 #include "rdh/tracking/rgbd_odometry.h"
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -44,6 +46,32 @@ constexpr double kLastFrameRadius = 7.0;
 constexpr double kLocalMapRadius = 3.0;
 // ORB-SLAM2's RGB-D bound on keyframes waiting for a busy local mapping.
 constexpr std::size_t kMaxQueuedKeyframes = 3;
+// A new map's first pose is the last tracked one moved on by the velocity it had, at most this
+// many frames: constant velocity is a poor guess for longer than about a second.
+constexpr long kMaxChainedFrames = 30;
+// ... that velocity the mean over this many frames before the loss: the frames just before it
+// are often the worst tracked (what made tracking fail was already in view), and a gap
+// multiplies one frame's error by its length.
+constexpr std::size_t kChainVelocityFrames = 10;
+
+// The constant per-frame motion that repeated `frames` times gives `motion` (a screw motion).
+map::Isometry per_frame_motion(const map::Isometry& motion, long frames) {
+  const Eigen::AngleAxisd total(motion.rotation());
+  const Eigen::Matrix3d step_rotation =
+      Eigen::AngleAxisd(total.angle() / static_cast<double>(frames), total.axis())
+          .toRotationMatrix();
+  // k steps move by (sum_j R^j) t: solve that for the step's translation.
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d power = Eigen::Matrix3d::Identity();
+  for (long j = 0; j < frames; ++j) {
+    sum += power;
+    power = step_rotation * power;
+  }
+  map::Isometry step = map::Isometry::Identity();
+  step.linear() = step_rotation;
+  step.translation() = sum.colPivHouseholderQr().solve(motion.translation());
+  return step;
+}
 
 }  // namespace
 
@@ -149,7 +177,17 @@ bool Tracker::track_in_map(TrackStats& stats) {
     stats.method = TrackingMethod::MotionModel;
   } else if (state_ == TrackingState::Lost) {
     ok = relocalise(stats);
-    if (ok) stats.method = TrackingMethod::Relocalisation;
+    if (ok) {
+      stats.method = TrackingMethod::Relocalisation;
+    } else if (may_start_new_map()) {
+      stats.ms_initial = ms_since(t0);
+      const auto t1 = Clock::now();
+      const double cpu1 = thread_cpu_ms();
+      start_new_map(stats);
+      stats.ms_mapping = ms_since(t1);
+      stats.cpu_ms_mapping = thread_cpu_ms() - cpu1;
+      return true;
+    }
   } else {
     ok = track_reference_keyframe(stats);
     if (ok) stats.method = TrackingMethod::ReferenceKeyframe;
@@ -216,6 +254,13 @@ void Tracker::record_frame(bool ok, double timestamp) {
     record.cam_from_reference = current_.cam_from_world * map_.keyframe_pose(reference_).inverse();
     last_ = current_;
     last_reference_ = reference_;
+    last_tracked_index_ = current_.index;
+    failed_relocalisations_ = 0;
+    if (!recent_poses_.empty() && recent_poses_.back().first + 1 != current_.index) {
+      recent_poses_.clear();
+    }
+    recent_poses_.emplace_back(current_.index, current_.cam_from_world);
+    if (recent_poses_.size() > kChainVelocityFrames + 1) recent_poses_.pop_front();
     last_from_reference_ = record.cam_from_reference;
   } else if (state_ != TrackingState::NotInitialized) {
     state_ = TrackingState::Lost;
@@ -223,18 +268,33 @@ void Tracker::record_frame(bool ok, double timestamp) {
   records_.push_back(record);
 }
 
-bool Tracker::initialise() {
+int Tracker::depth_backed_keypoints() const {
   int with_depth = 0;
   for (double d : current_.features.depth) with_depth += d > 0 ? 1 : 0;
-  if (with_depth < settings_.min_init_points) return false;
+  return with_depth;
+}
+
+bool Tracker::initialise() {
+  if (depth_backed_keypoints() < settings_.min_init_points) return false;
   current_.cam_from_world = map::Isometry::Identity();
+  make_map_keyframe(map::kNone, 0);
+  return true;
+}
+
+void Tracker::make_map_keyframe(map::Id gap_parent, long map_id) {
   map::KeyFrame kf;
   kf.frame_index = current_.index;
   kf.timestamp = current_.timestamp;
   kf.cam_from_world = current_.cam_from_world;
   kf.features = current_.features;
+  kf.map_id = map_id;
+  kf.parent = gap_parent;
+  kf.bridges_gap = gap_parent != map::kNone;
+  kf.anchors_map = gap_parent != map::kNone;
   add_bow(kf);
   const map::Id id = map_.add_keyframe(std::move(kf)).id;
+  if (gap_parent != map::kNone) map_.keyframe(gap_parent)->children.insert(id);
+  current_.clear_matches();
   for (std::size_t i = 0; i < current_.features.size(); ++i) {
     if (current_.features.depth[i] <= 0) continue;
     const map::KeyFrame* k = map_.keyframe(id);
@@ -245,8 +305,49 @@ bool Tracker::initialise() {
   reference_ = id;
   last_keyframe_frame_ = current_.index;
   on_keyframe_(id);
-  inliers_ = with_depth;
-  return true;
+  inliers_ = depth_backed_keypoints();
+}
+
+bool Tracker::may_start_new_map() {
+  // Only a tracker that has had a pose in this run can chain a new map to it.
+  if (settings_.relocalisation_frames <= 0 || localisation_only_ || last_tracked_index_ < 0) {
+    return false;
+  }
+  // Frames that show too little to start a map (a dark or blank stretch) use up no tries.
+  if (depth_backed_keypoints() < settings_.min_init_points) return false;
+  return ++failed_relocalisations_ > settings_.relocalisation_frames;
+}
+
+void Tracker::start_new_map(TrackStats& stats) {
+  const long gap = std::min(current_.index - last_tracked_index_, kMaxChainedFrames);
+  map::Isometry pose = last_.cam_from_world;
+  if (recent_poses_.size() >= 2) {
+    const auto& [first_index, first_pose] = recent_poses_.front();
+    const auto& [last_index, last_pose] = recent_poses_.back();
+    const map::Isometry step =
+        per_frame_motion(last_pose * first_pose.inverse(), last_index - first_index);
+    for (long k = 0; k < gap; ++k) pose = step * pose;
+  }
+  current_.cam_from_world = pose;
+  // The parent across the gap: the keyframe the last tracked frame was tracked against, or the
+  // newest one if local mapping has culled it since.
+  map::Id parent = last_reference_;
+  if (const map::KeyFrame* p = map_.keyframe(parent); p == nullptr || p->bad) {
+    parent = map::kNone;
+    for (auto it = map_.keyframes().rbegin(); it != map_.keyframes().rend(); ++it) {
+      if (!it->second.bad) {
+        parent = it->first;
+        break;
+      }
+    }
+  }
+  make_map_keyframe(parent, next_map_id_++);
+  has_velocity_ = false;
+  recent_poses_.clear();
+  failed_relocalisations_ = 0;
+  stats.method = TrackingMethod::NewMap;
+  stats.keyframe = true;
+  stats.n_inliers = inliers_;
 }
 
 int Tracker::optimise_pose() { return current_.optimise_pose(map_, settings_.camera); }
@@ -337,9 +438,13 @@ void Tracker::update_local_map() {
     kf->track_reference_frame = current_.index;
   }
   const std::size_t direct = local_keyframes_.size();
+  // The spanning tree crosses into another map at a gap; the local map stays in this one.
+  const map::KeyFrame* best_kf = map_.keyframe(best);
+  const long map_id = best_kf != nullptr ? best_kf->map_id : 0;
   const auto add = [&](map::Id id) {
     map::KeyFrame* kf = map_.keyframe(id);
     if (kf == nullptr || kf->bad || kf->track_reference_frame == current_.index) return;
+    if (kf->map_id != map_id) return;
     undo.keyframe_marks.emplace_back(id, kf->track_reference_frame);
     kf->track_reference_frame = current_.index;
     local_keyframes_.push_back(id);
@@ -487,6 +592,7 @@ void Tracker::create_keyframe() {
   kf.cam_from_world = current_.cam_from_world;
   kf.features = current_.features;
   kf.points = current_.points;
+  if (const map::KeyFrame* ref = map_.keyframe(reference_)) kf.map_id = ref->map_id;
   for (map::Id& pid : kf.points) {
     if (map_.point(pid) == nullptr) pid = map::kNone;
   }

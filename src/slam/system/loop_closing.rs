@@ -76,6 +76,9 @@ pub struct LoopEvent {
     pub graph_edges: i32,
     /// The global bundle adjustment finished and was applied.
     pub global_ba_done: bool,
+    /// The loop joined two maps: the tracker had started a new one after a lost stretch
+    /// ([`crate::slam::SlamSettings::relocalisation_frames`]), and from here the two are one.
+    pub merged_maps: bool,
     /// Correction and pose graph, ms.
     pub ms_correction: f64,
     /// Global bundle adjustment, ms.
@@ -147,6 +150,7 @@ impl SlamSystem {
                 graph_keyframes: e.graph_keyframes,
                 graph_edges: e.graph_edges,
                 global_ba_done: e.global_ba_done,
+                merged_maps: e.merged_maps,
                 ms_correction: e.ms_correction,
                 ms_global_ba: e.ms_global_ba,
             })

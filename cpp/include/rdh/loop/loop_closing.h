@@ -12,10 +12,12 @@
 //     edges across the loop become loop edges;
 //  4. pose-graph optimisation of the essential graph (spanning tree, loop edges, covisibility
 //     edges of >= 100 shared points; rdh/loop/pose_graph.h), the loop keyframe fixed; every
-//     point follows its reference keyframe;
+//     point follows its reference keyframe. A spanning-tree edge across a lost stretch (the
+//     tracker's new map, KeyFrame::bridges_gap) weighs little, so a loop between two maps
+//     moves the newer map onto the older rather than bending either; the two then are one;
 //  5. global bundle adjustment of all keyframes and points (rdh/loop/global_ba.h), first
-//     keyframe fixed; keyframes and points made while it ran follow their parent / reference
-//     keyframe's correction.
+//     keyframe (and each unmerged map's first) fixed; keyframes and points made while it ran
+//     follow their parent / reference keyframe's correction.
 // Deterministic mode (synchronous map access): everything runs inside submit(). Threaded mode:
 // submit() queues the keyframe for the loop thread, which holds the map mutex while it detects
 // and corrects; global BA solves in its own thread on a copy without the mutex and is
@@ -69,6 +71,8 @@ struct LoopEvent {
   int graph_keyframes = 0;
   int graph_edges = 0;
   bool global_ba_done = false;
+  /// The loop joined two maps (the tracker had started a new one after a lost stretch).
+  bool merged_maps = false;
   double ms_correction = 0.0;
   double ms_global_ba = 0.0;
 };
@@ -135,6 +139,8 @@ class LoopClosing {
                                 const std::map<map::Id, map::Isometry>& uncorrected,
                                 const std::map<map::Id, std::set<map::Id>>& loop_connections,
                                 LoopEvent& event);
+  /// The loop joined two maps: the later one's keyframes take the earlier one's number.
+  void merge_maps(long kept, long merged);
   /// Which stage of the geometric check rejected a candidate.
   enum class RejectStage { Bow, Ransac, Inliers };
   /// Count a rejected candidate with the numbers it reached (0 for stages it never reached).

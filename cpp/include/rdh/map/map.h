@@ -46,6 +46,18 @@ struct KeyFrame {
   Id parent = kNone;
   std::set<Id> children;
   bool bad = false;
+  /// The map it belongs to: the tracker starts a new map when it stays lost, and loop closing
+  /// merges two maps when it finds a place both have seen (the later map takes the earlier
+  /// one's number).
+  long map_id = 0;
+  /// It started a map after a lost stretch: its parent is the last keyframe before the gap and
+  /// their relative pose only the motion model's guess. While the two sides are different maps
+  /// the essential graph gives that parent edge little weight (a merge moves the new map
+  /// rather than bending the old one) and culling keeps it.
+  bool bridges_gap = false;
+  /// The first keyframe of a map started after a lost stretch, until that map merges: bundle
+  /// adjustments hold it fixed, as they hold the first keyframe of the first map (the gauge).
+  bool anchors_map = false;
   /// Bag of words and direct index (empty when the system runs without a vocabulary).
   place::BowVector bow;
   place::FeatureVector bow_features;

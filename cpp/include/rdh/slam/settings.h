@@ -15,8 +15,11 @@ struct SlamSettings {
   orb::OrbSettings orb;
   /// Points nearer than this are "close" (ORB-SLAM2's ThDepth x baseline), metres.
   double close_depth = 0.0;
-  /// Depth-backed keypoints needed to initialise the map.
+  /// Depth-backed keypoints needed to initialise the map (and to start a new one).
   int min_init_points = 0;
+  /// A lost tracker tries relocalisation for this many frames, then starts a new map from the
+  /// next frame with enough depth-backed keypoints (0 = relocalise only, never a new map).
+  int relocalisation_frames = 0;
   /// A keyframe is due after at most this many frames (ORB-SLAM2: the frame rate).
   int max_frames_between_keyframes = 0;
   /// ... and not before this many.

@@ -7,11 +7,17 @@
 //    keyframe, PnP RANSAC, pose optimisation) when that fails; then local-map tracking (the
 //    points of the keyframes sharing points with the frame and their neighbours, matched by
 //    projection, pose optimised again); then the keyframe decision;
-//  - LOST: relocalisation every frame until it succeeds: with a vocabulary, the keyframe
-//    database's candidates for the frame's bag of words (place recognition over the whole
-//    map), each tried by BoW-guided matching, PnP RANSAC, pose optimisation and a projection
-//    search for more matches (ORB-SLAM2's scheme, 50 inliers needed); without a vocabulary
-//    the newest keyframes, by brute-force matching (src/tracking/relocalisation.cc).
+//  - LOST: relocalisation every frame: with a vocabulary, the keyframe database's candidates
+//    for the frame's bag of words (place recognition over the whole map), each tried by
+//    BoW-guided matching, PnP RANSAC, pose optimisation and a projection search for more
+//    matches (ORB-SLAM2's scheme, 50 inliers needed); without a vocabulary the newest
+//    keyframes, by brute-force matching (src/tracking/relocalisation.cc). After
+//    `relocalisation_frames` failed frames that each showed enough depth-backed keypoints to
+//    start a map, the next such frame starts a new map
+//    (ORB-SLAM3's atlas idea: RGB-D needs one frame): its keyframe's pose is the last tracked
+//    pose moved on by the motion model across the gap, its parent the last keyframe, so the
+//    trajectory has no hole beyond the lost frames, and loop closing merges the two maps when
+//    it recognises a place of the old one (rdh/loop/loop_closing.h).
 // Pose optimisation is Ceres with Huber loss and chi-square rounds (rdh::optim::optimize_pose).
 // A frame's pose is stored relative to its reference keyframe, so the trajectory follows the
 // keyframes' later optimisation.
@@ -26,6 +32,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -142,6 +149,14 @@ class Tracker {
   /// The frame's record (its pose relative to its reference keyframe) and the new state.
   void record_frame(bool ok, double timestamp);
   bool initialise();
+  int depth_backed_keypoints() const;
+  /// The current frame (its pose set) as a map's first keyframe, every depth-backed keypoint a
+  /// point; `gap_parent` is the keyframe before a lost stretch (kNone for the first map).
+  void make_map_keyframe(map::Id gap_parent, long map_id);
+  /// Called once per frame whose relocalisation failed: true when this frame is one more than
+  /// `relocalisation_frames` such frames that could each have started a map.
+  bool may_start_new_map();
+  void start_new_map(TrackStats& stats);
   bool track_motion_model(TrackStats& stats);
   bool track_reference_keyframe(TrackStats& stats);
   bool relocalise(TrackStats& stats);
@@ -176,6 +191,12 @@ class Tracker {
   map::Id last_reference_ = map::kNone;
   map::Isometry velocity_ = map::Isometry::Identity();
   bool has_velocity_ = false;
+  /// The latest run of consecutive tracked frames (index, pose), a few: a new map is chained to
+  /// the last of them with their mean motion.
+  std::deque<std::pair<long, map::Isometry>> recent_poses_;
+  long last_tracked_index_ = -1;
+  int failed_relocalisations_ = 0;
+  long next_map_id_ = 1;
   map::Id reference_ = map::kNone;
   long last_keyframe_frame_ = 0;
   long next_index_ = 0;

@@ -16,6 +16,7 @@ enum class TrackingMethod : std::uint8_t {
   ReferenceKeyframe,
   Initialisation,
   Relocalisation,
+  NewMap,
 };
 
 /// Values of the feature mask handed to the tracker, one per pixel: the person mask's values
