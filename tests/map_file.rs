@@ -268,9 +268,9 @@ fn damaged_foreign_or_mismatching_map_files_are_refused_with_a_clear_error() {
     loader.refuses(&bad, &zip, "not an rdhslam map file", "wrong magic");
     let text = std::fs::read(seq.join("calibration.yaml")).unwrap();
     loader.refuses(&bad, &text, "not an rdhslam map file", "a YAML file");
-    // Another format version: the previous one (without the geometric check's point state)
-    // and a future one.
-    for version in [1u32, 3] {
+    // Another format version: the previous one (without the keyframes' map ids) and a future
+    // one.
+    for version in [2u32, 4] {
         let mut other = good.clone();
         other[8..12].copy_from_slice(&version.to_le_bytes());
         let expected = format!("format version {version}");

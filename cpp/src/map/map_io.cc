@@ -162,6 +162,9 @@ void write_keyframe(Writer& w, const KeyFrame& kf) {
   w.f64(kf.timestamp);
   w.isometry(kf.cam_from_world);
   w.u8(kf.bad ? 1 : 0);
+  w.i64(kf.map_id);
+  w.u8(kf.bridges_gap ? 1 : 0);
+  w.u8(kf.anchors_map ? 1 : 0);
   w.i64(kf.parent);
   w.isometry(kf.cam_from_parent);
   w.count(kf.children.size());
@@ -227,6 +230,10 @@ KeyFrame read_keyframe(Reader& r, const MapContext& context) {
   kf.timestamp = r.f64("keyframe timestamp");
   kf.cam_from_world = r.isometry("keyframe pose");
   kf.bad = r.u8("keyframe bad flag") != 0;
+  kf.map_id = r.i64("keyframe map id");
+  if (kf.map_id < 0) r.fail("keyframe " + std::to_string(kf.id) + " has a negative map id");
+  kf.bridges_gap = r.u8("keyframe gap flag") != 0;
+  kf.anchors_map = r.u8("keyframe anchor flag") != 0;
   kf.parent = r.i64("keyframe parent");
   kf.cam_from_parent = r.isometry("keyframe pose relative to its parent");
   const std::size_t n_children = r.count("children", 8);

@@ -16,6 +16,7 @@
 #include "rdh/tracking/rgbd_odometry.h"
 #include "rdh/tracking/tracker.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <utility>
 
@@ -60,6 +61,8 @@ void Tracker::start_in_loaded_map(bool keep_mapping) {
   }
   last_reference_ = reference_;
   last_from_reference_ = map::Isometry::Identity();
+  for (const auto& [id, kf] : map_.keyframes())
+    next_map_id_ = std::max(next_map_id_, kf.map_id + 1);
 }
 
 void Tracker::add_bow(map::KeyFrame& keyframe) const {

@@ -1,7 +1,7 @@
 // The sparse map as a file (`rdhslam run --save-map` / `--load-map`): a versioned binary format,
 // every field little-endian whatever the host, so a map moves between machines.
 //
-// Layout (version 1):
+// Layout (version 3):
 //   header   magic "RDHSMAP\0" (8 bytes), u32 format version, u64 payload length
 //   payload  camera    f64 fx fy cx cy, u32 width height, f64 bf min_depth max_depth
 //            pyramid   u32 levels, f64 scale factor
@@ -9,13 +9,16 @@
 //            i64 next keyframe id, i64 next point id
 //            u64 keyframe count, then per keyframe (id order):
 //              i64 id, i64 frame index, f64 timestamp, f64[12] T_c_w (3x4, row-major),
-//              u8 bad, i64 parent, f64[12] T_c_parent, u64 children + i64 each,
+//              u8 bad, i64 map id, u8 bridges_gap, u8 anchors_map (map.h), i64 parent,
+//              f64[12] T_c_parent, u64 children + i64 each,
 //              u64 connections + (i64 keyframe, i32 weight) each,
 //              u64 keypoints + per keypoint f32 x y, i32 level, f32 angle response size,
-//                u8[32] descriptor, f64 depth, f64 u_right, i64 map point (-1 = none)
+//                u8[32] descriptor, f64 depth, f64 u_right, u8 in the thermal camera's
+//                unknown area, i64 map point (-1 = none)
 //            u64 point count, then per point (id order):
 //              i64 id, f64[3] position, u8[32] descriptor, f64[3] normal, f64 min/max distance,
 //              i64 reference keyframe, i64 first keyframe, i32 visible found,
+//              u8 unverified, i32 consistent inconsistent,
 //              u64 observations + (i64 keyframe, u64 keypoint) each
 //   trailer  u64 FNV-1a 64 hash of the payload
 //
@@ -39,7 +42,7 @@
 namespace rdh::map {
 
 /// The format version this build writes and reads.
-constexpr std::uint32_t kMapFormatVersion = 2;
+constexpr std::uint32_t kMapFormatVersion = 3;
 
 /// What a map must agree with to be loaded (and what it records when saved).
 struct MapContext {
