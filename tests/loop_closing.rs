@@ -92,3 +92,48 @@ fn loop_preset_loop_is_closed_within_4_5_cm_and_1_5x_lower_than_without_loop_clo
     assert!(a <= 0.045, "ATE {a} m with loop closing");
     assert!(a * 1.5 <= b, "ATE {a} m with loop closing, {b} m without");
 }
+
+/// Seed 3 of the same walk: at frames 128-144 a person fills much of the view, the mask removes
+/// them and 26-60 verified points remain matched (beside 80-190 points outside the thermal view
+/// that agree with the pose but are not verified yet). Those frames must stay tracked, so the
+/// loop is closed as without the mask, at no more than the unmasked run's ATE + 10 %
+/// (measured 1.9 cm masked, 3.9 cm unmasked).
+#[test]
+#[ignore = "renders 600 frames of the loop preset with another seed (270 CPU-s) and runs them twice: ~4 min"]
+fn a_person_filling_the_view_loses_no_frame_and_the_loop_still_closes() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = rendered("loop", FRAMES, &["--scale", SCALE, "--seed", "3"]);
+    let s = seq.to_str().unwrap();
+    let (masked, unmasked) = (dir.path().join("masked"), dir.path().join("unmasked"));
+    let common = ["--deterministic", "--no-map", "-q"];
+    rdhslam_concurrently(&[
+        &[&["run", s, masked.to_str().unwrap()][..], &common].concat(),
+        &[
+            &["run", s, unmasked.to_str().unwrap(), "--no-thermal-mask"][..],
+            &common,
+        ]
+        .concat(),
+    ]);
+    let j = run_json(&masked);
+    let (a, na) = ate(&seq, &masked);
+    let (b, nb) = ate(&seq, &unmasked);
+    println!(
+        "loop preset seed 3: ATE {:.2} cm masked ({na} poses), {:.2} cm unmasked ({nb} poses); \
+         loops {}",
+        a * 100.0,
+        b * 100.0,
+        j["loop_closing"]["counters"]
+    );
+    assert_eq!(j["states"]["lost"], 0, "frames lost with the mask");
+    assert_eq!(na, FRAMES);
+    assert!(
+        !j["loop_closing"]["loops"].as_array().unwrap().is_empty(),
+        "no loop closed with the mask"
+    );
+    assert!(
+        a <= 1.1 * b,
+        "ATE {:.2} cm masked against {:.2} cm unmasked",
+        a * 100.0,
+        b * 100.0
+    );
+}

@@ -135,7 +135,7 @@ fn synth_cache(args: &[&str]) -> std::path::PathBuf {
         .get_or_init(Default::default)
         .lock()
         .unwrap()
-        .entry(key)
+        .entry(key.clone())
         .or_default()
         .clone();
     let _held = lock.lock().unwrap();
@@ -151,7 +151,11 @@ fn synth_cache(args: &[&str]) -> std::path::PathBuf {
         }
     }
     std::fs::create_dir_all(root.join(&stamp)).unwrap();
-    let partial = dir.with_extension(format!("partial-{}", std::process::id()));
+    // Appended, not `with_extension`: keys differ after a dot ("scale_0.75", "scale_0.75___seed_3")
+    // and two of them may render at once in one test process.
+    let partial = root
+        .join(&stamp)
+        .join(format!("{key}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&partial);
     let out = partial.to_str().unwrap();
     rdhslam(&[&["synth", out][..], args, &["-q"]].concat());

@@ -41,6 +41,8 @@ constexpr int kMinMotionMatches = 20;
 constexpr int kMinReferenceMatches = 15;
 constexpr int kMinInitialInliers = 10;
 constexpr int kMinLocalInliers = 30;
+// Verified and agreeing unverified inliers that also make a frame tracked (relocalisation's 50).
+constexpr int kMinAgreedInliers = 50;
 constexpr int kMaxLocalKeyframes = 80;
 constexpr double kLastFrameRadius = 7.0;
 constexpr double kLocalMapRadius = 3.0;
@@ -503,15 +505,23 @@ bool Tracker::track_local_map(TrackStats& stats) {
   stats.n_local_matches = match_local_points(current_, local_points_, map_, kLocalMapRadius, 0.8F);
   optimise_pose();
   inliers_ = 0;
+  int agreeing = 0;
   for (std::size_t i = 0; i < current_.points.size(); ++i) {
     map::MapPoint* mp = map_.point(current_.points[i]);
     if (mp == nullptr || current_.outlier[i]) continue;
     ++mp->found;
-    // Only the points that carried the pose count towards tracking success.
-    if (!mp->unverified || current_.pose_from_unverified) ++inliers_;
+    // The points that carried the pose count towards tracking success; unverified points that
+    // agree with it are evidence too, as in relocalisation, when the verified ones are few (a
+    // young map whose view lies mostly outside the thermal camera's).
+    if (!mp->unverified || current_.pose_from_unverified) {
+      ++inliers_;
+    } else {
+      ++agreeing;
+    }
   }
   stats.n_inliers = inliers_;
-  return inliers_ >= kMinLocalInliers;
+  return inliers_ >= kMinLocalInliers ||
+         (inliers_ >= kMinInitialInliers && inliers_ + agreeing >= kMinAgreedInliers);
 }
 
 void Tracker::check_unverified_points(TrackStats& stats) {

@@ -19,6 +19,9 @@
 //    trajectory has no hole beyond the lost frames, and loop closing merges the two maps when
 //    it recognises a place of the old one (rdh/loop/loop_closing.h).
 // Pose optimisation is Ceres with Huber loss and chi-square rounds (rdh::optim::optimize_pose).
+// A frame is tracked with 30 local-map inliers among the points that carried the pose, or with
+// 10 of them when the unverified points that agree with the pose (geometric check) bring the
+// count to 50.
 // A frame's pose is stored relative to its reference keyframe, so the trajectory follows the
 // keyframes' later optimisation.
 #pragma once
