@@ -14,7 +14,7 @@
 mod common;
 
 use common::recut::recut;
-use common::{ate, rdhslam, rendered, run_json};
+use common::{ate, rendered, run_json, run_with_settings_and};
 use rdhslam::pipeline::settings::RunSettings;
 
 const FRAMES: usize = 600;
@@ -28,19 +28,7 @@ fn run(seq: &std::path::Path, out: &std::path::Path, relocalisation_frames: i32)
         relocalisation_frames,
         ..RunSettings::default()
     };
-    let file = out.with_extension("yaml");
-    std::fs::write(&file, settings.to_yaml()).unwrap();
-    rdhslam(&[
-        "run",
-        seq.to_str().unwrap(),
-        out.to_str().unwrap(),
-        "--settings",
-        file.to_str().unwrap(),
-        "--deterministic",
-        "--no-map",
-        "--no-thermal-mask",
-        "-q",
-    ]);
+    run_with_settings_and(seq, out, &settings, &["--no-thermal-mask"]);
 }
 
 #[test]

@@ -208,9 +208,19 @@ pub fn run_with_settings(
     out: &std::path::Path,
     settings: &rdhslam::pipeline::settings::RunSettings,
 ) {
+    run_with_settings_and(seq, out, settings, &[]);
+}
+
+/// [`run_with_settings`] with `extra` arguments after the others.
+pub fn run_with_settings_and(
+    seq: &std::path::Path,
+    out: &std::path::Path,
+    settings: &rdhslam::pipeline::settings::RunSettings,
+    extra: &[&str],
+) {
     let file = out.with_extension("yaml");
     std::fs::write(&file, settings.to_yaml()).unwrap();
-    rdhslam(&[
+    let args = [
         "run",
         seq.to_str().unwrap(),
         out.to_str().unwrap(),
@@ -219,7 +229,8 @@ pub fn run_with_settings(
         "--deterministic",
         "--no-map",
         "-q",
-    ]);
+    ];
+    rdhslam(&[&args[..], extra].concat());
 }
 
 /// The run.json a run wrote into `out`.
