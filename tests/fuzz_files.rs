@@ -165,9 +165,12 @@ fn layout(b: &[u8]) -> Layout {
         p += 24;
         l.reals.push(p);
         p += 96;
+        // Bad flag, map id, gap and anchor flags, parent.
         l.flags.push(p);
         l.ids.push(p + 1);
-        p += 9;
+        l.flags.extend([p + 9, p + 10]);
+        l.ids.push(p + 11);
+        p += 19;
         l.reals.push(p + 8 * 3);
         p += 96;
         for item in [8, 12] {

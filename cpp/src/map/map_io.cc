@@ -231,7 +231,11 @@ KeyFrame read_keyframe(Reader& r, const MapContext& context) {
   kf.cam_from_world = r.isometry("keyframe pose");
   kf.bad = r.u8("keyframe bad flag") != 0;
   kf.map_id = r.i64("keyframe map id");
-  if (kf.map_id < 0) r.fail("keyframe " + std::to_string(kf.id) + " has a negative map id");
+  // A map's number is taken when its first keyframe is made, so it never exceeds that id.
+  if (kf.map_id < 0 || kf.map_id > kf.id) {
+    r.fail("keyframe " + std::to_string(kf.id) + " has map id " + std::to_string(kf.map_id) +
+           ", outside 0..=" + std::to_string(kf.id));
+  }
   kf.bridges_gap = r.u8("keyframe gap flag") != 0;
   kf.anchors_map = r.u8("keyframe anchor flag") != 0;
   kf.parent = r.i64("keyframe parent");
