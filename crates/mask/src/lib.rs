@@ -439,6 +439,8 @@ pub struct Masker {
     polarity: ThermalPolarity,
     /// `(°C per count, °C of count 0)` of a radiometric rig.
     celsius: Option<(f64, f64)>,
+    /// The background histogram's bin of every count of a radiometric rig (empty otherwise).
+    bin_of_count: Vec<u16>,
     /// The automatic band found people in the previous frame.
     auto_present: bool,
     /// The background temperature followed over frames (radiometric default band).
@@ -589,6 +591,16 @@ impl Masker {
             ThermalPolarity::BlackHot => 255,
             ThermalPolarity::WhiteHot => 0,
         };
+        let celsius = rig.thermal.and_then(|t| t.encoding.celsius_scale());
+        let bin_of_count = celsius.map_or_else(Vec::new, |(k, c0)| {
+            let (k, c0) = (k as f32, c0 as f32);
+            (0..=u16::MAX)
+                .map(|count| {
+                    let t = c0 + k * f32::from(count);
+                    ((t - HIST_LOW) / HIST_BIN).clamp(0.0, (HIST_BINS - 1) as f32) as u16
+                })
+                .collect()
+        });
         Ok(Masker {
             settings: *settings,
             width: d.width,
@@ -597,7 +609,8 @@ impl Masker {
             in_band,
             cold,
             polarity,
-            celsius: rig.thermal.and_then(|t| t.encoding.celsius_scale()),
+            celsius,
+            bin_of_count,
             auto_present: false,
             background: None,
             scratch: Scratch::default(),
@@ -729,15 +742,8 @@ impl Masker {
         Ok(FrameBand::Auto(low))
     }
 
-    /// The °C band of a radiometric frame (`counts`, °C = `c0 + k · count`, valid where
-    /// `valid`).
-    fn celsius_band_of(
-        &mut self,
-        counts: &[u16],
-        [k, c0]: [f32; 2],
-        valid: &[u8],
-        roi: Rect,
-    ) -> FrameBand {
+    /// The °C band of a radiometric frame (`counts`, valid where `valid`).
+    fn celsius_band_of(&mut self, counts: &[u16], valid: &[u8], roi: Rect) -> FrameBand {
         if let Some(band) = self.settings.temperature_band {
             return FrameBand::Celsius {
                 band,
@@ -748,24 +754,33 @@ impl Masker {
         let w = self.width;
         let sc = &mut self.scratch;
         // A histogram rather than a selection: one pass, and its bins are far finer than any
-        // camera's noise.
+        // camera's noise. Neighbouring pixels alternate between two copies, which are summed
+        // after: a room fills a few bins, and one copy would make each increment wait for the
+        // previous one to the same bin.
         sc.bins.clear();
-        sc.bins.resize(HIST_BINS, 0);
+        sc.bins.resize(2 * HIST_BINS, 0);
+        let (even, odd) = sc.bins.split_at_mut(HIST_BINS);
         let mut total = 0usize;
         // Every second pixel of every second row: the percentile of a room does not need
         // more.
         for y in (roi.y..roi.y + roi.h).step_by(2) {
             let i = y * w + roi.x;
             let cells = counts[i..i + roi.w].iter().zip(&valid[i..i + roi.w]);
-            for (&count, &c) in cells.step_by(2) {
+            for (j, (&count, &c)) in cells.step_by(2).enumerate() {
                 if c > 0 {
-                    let t = c0 + k * count as f32;
-                    let b = ((t - HIST_LOW) / HIST_BIN).clamp(0.0, (HIST_BINS - 1) as f32);
-                    sc.bins[b as usize] += 1;
-                    total += 1;
+                    let b = self.bin_of_count.get(usize::from(count)).copied();
+                    let copy = if j % 2 == 0 { &mut *even } else { &mut *odd };
+                    if let Some(bin) = copy.get_mut(usize::from(b.unwrap_or(0))) {
+                        *bin += 1;
+                        total += 1;
+                    }
                 }
             }
         }
+        for (e, o) in even.iter_mut().zip(odd.iter()) {
+            *e += o;
+        }
+        sc.bins.truncate(HIST_BINS);
         let frame_background = percentile(&sc.bins, total, p.background_percentile);
         let background = match (self.background, frame_background) {
             (Some(prev), Some(now)) if now > prev + p.max_jump => Some(prev),
@@ -818,31 +833,36 @@ impl Masker {
             match counts {
                 Some((counts, (k, c0))) => {
                     let scale = [k as f32, c0 as f32];
-                    frame_band = self.celsius_band_of(&counts.data, scale, valid, roi);
+                    frame_band = self.celsius_band_of(&counts.data, valid, roi);
                     let FrameBand::Celsius { band, .. } = frame_band else {
                         return Err(MaskError::Settings("internal: band kind".into()));
                     };
                     let q = Quantiser::new(band);
                     let sc = &mut self.scratch;
-                    // A table over the counts between levels 1 and 255 (others clamp to
-                    // them): one conversion per count instead of one per pixel, since rounding
-                    // does not vectorise.
+                    // A table over every count: one conversion per count between levels 1
+                    // and 255 (the others clamp to them) instead of one per pixel, since
+                    // rounding does not vectorise, and a lookup with no clamp or bounds check.
                     let count_of = |t: f32| ((t - scale[1]) / scale[0]).clamp(0.0, 65535.0);
-                    let c_lo = count_of(q.base - q.step) as u16;
-                    let c_hi = (count_of(q.base + 255.0 * q.step).ceil() as u16).max(c_lo);
-                    sc.level_of.clear();
-                    sc.level_of
-                        .extend((c_lo..=c_hi).map(|c| q.level(scale[1] + scale[0] * c as f32)));
+                    let c_lo = count_of(q.base - q.step) as usize;
+                    let c_hi = (count_of(q.base + 255.0 * q.step).ceil() as usize).max(c_lo);
+                    let level = |c: usize| q.level(scale[1] + scale[0] * c as f32);
+                    sc.level_of.resize(1 << 16, 0);
+                    let Ok(table) = <&mut [u8; 1 << 16]>::try_from(&mut sc.level_of[..]) else {
+                        return Err(MaskError::Settings("internal: level table".into()));
+                    };
+                    table[..c_lo].fill(level(c_lo));
+                    for (c, l) in table.iter_mut().enumerate().take(c_hi + 1).skip(c_lo) {
+                        *l = level(c);
+                    }
+                    table[c_hi + 1..].fill(level(c_hi));
                     sc.levels.resize(n, 0);
-                    let table = &sc.level_of[..];
                     for y in roi.y..roi.y + roi.h {
                         let i = y * w + roi.x;
                         let cells = sc.levels[i..i + roi.w]
                             .iter_mut()
                             .zip(&counts.data[i..i + roi.w]);
                         for (g, &c) in cells {
-                            let k = (c.clamp(c_lo, c_hi) - c_lo) as usize;
-                            *g = table.get(k).copied().unwrap_or(255);
+                            *g = table[usize::from(c)];
                         }
                     }
                     let mut in_band = [false; 256];
