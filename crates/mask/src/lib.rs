@@ -23,6 +23,9 @@
 //!    temperatures are spread over 8-bit levels around the band (0.065 K per level for the
 //!    default band).
 //! 4. **Erode then dilate** (opening; OpenCV, rectangular kernels), restricted to covered pixels.
+//!    Band pixels the thermal camera may see past something nearer than the depth camera's
+//!    minimum range ([`DEPTH_MIN_RANGE`]: its ray there crosses depth holes) leave the band and
+//!    become unknown: their warmth may be that near person's, seen by parallax (`occluder`).
 //! 5. **Components** (OpenCV `connectedComponentsWithStats`, 8-connected); those smaller than
 //!    [`MaskSettings::min_area`] pixels are dropped.
 //! 6. **Depth growing** ([`GrowSettings`]): from each component's pixels a region grows over
@@ -53,9 +56,12 @@
 
 mod band;
 mod grow;
+mod occluder;
 
 use band::{BandScratch, Rect};
 use grow::GrowInput;
+use occluder::NearOccluderTest;
+pub use occluder::DEPTH_MIN_RANGE;
 use opencv::core::{Mat, Point, Size, BORDER_CONSTANT};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -441,6 +447,8 @@ pub struct Masker {
     celsius: Option<(f64, f64)>,
     /// The background histogram's bin of every count of a radiometric rig (empty otherwise).
     bin_of_count: Vec<u16>,
+    /// Warm readings possibly from something nearer than the depth camera measures.
+    near_occluder: Option<NearOccluderTest>,
     /// The automatic band found people in the previous frame.
     auto_present: bool,
     /// The background temperature followed over frames (radiometric default band).
@@ -611,6 +619,7 @@ impl Masker {
             polarity,
             celsius,
             bin_of_count,
+            near_occluder: NearOccluderTest::new(rig),
             auto_present: false,
             background: None,
             scratch: Scratch::default(),
@@ -903,6 +912,15 @@ impl Masker {
                 }
             }
             let sc = &mut self.scratch;
+            if let Some(test) = &self.near_occluder {
+                test.hide(
+                    &mut sc.opened,
+                    roi,
+                    &frame.depth.data[..n],
+                    &self.bearings[..n],
+                    &mut out.data,
+                );
+            }
             let grown = grow::components(
                 &GrowInput {
                     width: w,

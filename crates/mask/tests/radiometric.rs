@@ -288,11 +288,9 @@ fn default_celsius_band_finds_people_whatever_the_room_temperature() {
             };
             let s = radiometric_case(&case, 4);
             assert!(s.visible_iou() >= 0.9, "{}: {s:?}", case.name());
-            // Crowded: people nearer than the depth camera's 0.5 m hide background from the
-            // thermal camera that registration cannot know about (the 8-bit grey band loses
-            // the same pixels: 0.893 on seed 1).
-            let covered = if rig == RigChoice::Paper { 0.9 } else { 0.88 };
-            assert!(s.iou() >= covered, "{}: {s:?}", case.name());
+            // Crowded has people nearer than the depth camera's 0.5 m, whose parallax makes
+            // wall pixels beside them read warm: the mask must call those unknown, not people.
+            assert!(s.iou() >= 0.9, "{}: {s:?}", case.name());
         }
     }
 }
