@@ -11,9 +11,9 @@
 //!
 //! The ray is sampled at four depths between 0.4x and 1x the minimum range; those inside the
 //! depth image (at least two) must all land on holes: a near person fills a large part of the
-//! view, while edge shadows and speckle (thin holes) do not. A large hole that is not near (a window beyond the range, a
-//! black surface) beside a warm person makes their pixels on that side unknown as well: the
-//! depth cannot tell the two apart.
+//! view, while edge shadows and speckle (thin holes) do not. A large hole that is not near (a
+//! window beyond the range, a black surface) beside a warm person makes their pixels on that
+//! side unknown as well: the depth cannot tell the two apart.
 
 use nalgebra::{Point3, Vector3};
 use rdh_core::{PinholeCamera, Rig};
@@ -81,7 +81,7 @@ impl NearOccluderTest {
     }
 
     /// Clears the possibly hidden pixels of the opened band (`opened`, over `roi`) and marks
-    /// them unknown in `out`; returns how many. The test runs once per cell of
+    /// them unknown in `out`. The test runs once per cell of
     /// [`CELL`] x [`CELL`] pixels, on its first band pixel with depth: the parallax it looks
     /// for spans tens of pixels, and a test per pixel would cost as much as the rest of the
     /// mask.
@@ -92,9 +92,8 @@ impl NearOccluderTest {
         depth: &[f32],
         bearings: &[[f32; 2]],
         out: &mut [u8],
-    ) -> usize {
+    ) {
         let w = self.depth_camera.width;
-        let mut hidden = 0;
         for y0 in (0..roi.h).step_by(CELL) {
             let rows = y0..(y0 + CELL).min(roi.h);
             for x0 in (0..roi.w).step_by(CELL) {
@@ -129,12 +128,10 @@ impl NearOccluderTest {
                         if out[i] == STATIC {
                             out[i] = UNKNOWN;
                         }
-                        hidden += 1;
                     }
                 }
             }
         }
-        hidden
     }
 }
 
