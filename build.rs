@@ -5,7 +5,8 @@
 //! - `-Wall -Wextra` for our code; third-party headers come in with `-isystem`, so only our
 //!   own warnings show. `RDH_WERROR=1` turns warnings into errors (for CI);
 //!   `RDH_SANITIZE=address,undefined` instruments the core (`scripts/test-sanitize`).
-//! - Reruns only when `cpp/` or `src/ffi.rs` change.
+//! - Reruns only when `cpp/` or `src/ffi.rs` change (or the features: `cpp/src/ffi/test_hooks/`
+//!   is compiled only with the feature `test-hooks`).
 //! - Libraries are found with pkg-config (`opencv4`, `pcl_common`, `pcl_filters`, `octomap`,
 //!   `eigen3`); Ceres has no .pc file, so `ceres` and `glog` are linked by name after checking
 //!   their headers exist. A missing package stops the build with a hint to run `scripts/setup`.
@@ -144,9 +145,14 @@ fn main() {
     deps.probe("octomap", None);
     probe_ceres(&mut deps);
 
-    let sources = cc_files(Path::new("cpp/src"));
+    let mut sources = cc_files(Path::new("cpp/src"));
     if sources.is_empty() {
         fail("no C++ sources found under cpp/src");
+    }
+    // The test hooks' adapters exist only with the cargo feature that declares them in the
+    // bridge; without it their shared structs are not generated.
+    if std::env::var_os("CARGO_FEATURE_TEST_HOOKS").is_none() {
+        sources.retain(|p| !p.starts_with("cpp/src/ffi/test_hooks"));
     }
 
     let mut build = cxx_build::bridge("src/ffi.rs");

@@ -209,19 +209,6 @@ mod bridge {
         inlier_chi2: f64,
     }
 
-    /// AutoDiff Jacobians compared with central differences.
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    struct JacobianCheck {
-        /// Largest absolute difference of a Jacobian entry.
-        max_abs_error: f64,
-        /// Frobenius norm of the difference over that of the AutoDiff Jacobian.
-        relative_error: f64,
-        /// Largest difference of the residuals themselves.
-        residual_difference: f64,
-        /// Residuals of the cost (2 mono, 3 stereo).
-        residuals: usize,
-    }
-
     /// Frame-to-frame RGB-D odometry settings (see `cpp/include/rdh/tracking/rgbd_odometry.h`).
     #[derive(Clone, Copy, Debug, PartialEq)]
     struct OdometrySettings {
@@ -690,13 +677,6 @@ mod bridge {
             settings: &PoseOptimSettings,
         ) -> Result<PoseResult>;
 
-        /// Derivative check of the reprojection cost of one observation at `pose`.
-        fn check_reprojection_jacobian(
-            observation: &PoseObservation,
-            camera: &PinholeParams,
-            bf: f64,
-            pose: &PoseVector,
-        ) -> Result<JacobianCheck>;
     }
 
     /// A camera pose of bundle adjustment.
@@ -763,15 +743,6 @@ mod bridge {
         final_cost: f64,
     }
 
-    /// Derivative check of a two-block (pose, point) BA cost.
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    struct BaJacobianCheck {
-        /// The 6-column pose block.
-        pose: JacobianCheck,
-        /// The 3-column point block.
-        point: JacobianCheck,
-    }
-
     unsafe extern "C++" {
         include!("rdh/ffi/ba.h");
 
@@ -784,65 +755,6 @@ mod bridge {
             settings: &BaSettings,
         ) -> Result<BaResult>;
 
-        /// Derivative check of the BA cost of `observation` (its point is the point block) at
-        /// `pose`, both blocks.
-        fn check_ba_jacobian(
-            observation: &PoseObservation,
-            camera: &PinholeParams,
-            bf: f64,
-            pose: &PoseVector,
-        ) -> Result<BaJacobianCheck>;
-    }
-
-    /// One keyframe for the triangulation check: pose, keypoints, their descriptors and depth.
-    struct TriangulationView {
-        /// T_c_w.
-        cam_from_world: PoseVector,
-        /// Undistorted keypoints.
-        keypoints: Vec<OrbKeypoint>,
-        /// 32 bytes per keypoint.
-        descriptors: Vec<u8>,
-        /// Depth per keypoint, metres; 0 = none.
-        depth: Vec<f32>,
-    }
-
-    /// A new map point made from keypoint `index_a` of one keyframe and `index_b` of the other.
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    struct TriangulatedPoint {
-        /// Keypoint index in the first keyframe.
-        index_a: usize,
-        /// Keypoint index in the second keyframe.
-        index_b: usize,
-        /// World position, metres.
-        position: Vec3,
-        /// Triangulated from the two rays (else placed by a keypoint's depth).
-        triangulated: bool,
-    }
-
-    /// What triangulation between two keyframes did.
-    struct TriangulationOutcome {
-        /// 1 when the pair was searched, 0 when its baseline was too short.
-        pairs: i64,
-        /// Matches that passed the descriptor, epipolar and orientation tests.
-        matches: i64,
-        /// Points triangulated from the rays.
-        triangulated: i64,
-        /// Points placed by a keypoint's depth.
-        from_depth: i64,
-        /// The new points.
-        points: Vec<TriangulatedPoint>,
-    }
-
-    unsafe extern "C++" {
-        include!("rdh/ffi/mapping.h");
-
-        /// Local mapping's triangulation of new points between two keyframes `a` and `b` of
-        /// an otherwise empty map (no vocabulary: every free keypoint pair is a candidate).
-        fn triangulate_keyframe_pair(
-            settings: &SlamSettings,
-            a: &TriangulationView,
-            b: &TriangulationView,
-        ) -> Result<TriangulationOutcome>;
     }
 
     unsafe extern "C++" {
@@ -1016,28 +928,6 @@ mod bridge {
         global_bas_interrupted: i64,
     }
 
-    /// Derivative check of the pose-graph edge cost.
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    struct PoseGraphJacobianCheck {
-        /// The first pose block.
-        pose_i: JacobianCheck,
-        /// The second pose block.
-        pose_j: JacobianCheck,
-    }
-
-    /// Result of the loop-transform RANSAC.
-    #[derive(Clone, Debug, PartialEq)]
-    struct RigidFitResult {
-        /// Enough inliers.
-        found: bool,
-        /// T_c_w found.
-        cam_from_world: PoseVector,
-        /// Inliers.
-        n_inliers: usize,
-        /// One flag per pair.
-        inliers: Vec<bool>,
-    }
-
     unsafe extern "C++" {
         include!("rdh/ffi/loop.h");
 
@@ -1050,7 +940,123 @@ mod bridge {
         fn loop_events(system: &SlamSystem) -> Vec<LoopEventInfo>;
         /// Loop closing counters.
         fn loop_counters(system: &SlamSystem) -> LoopCounters;
+    }
+
+    // Building blocks for tests (cargo feature `test-hooks`, `slam::test_hooks`): without the
+    // feature neither these structs nor the functions exist, in Rust or in C++.
+
+    /// AutoDiff Jacobians compared with central differences.
+    #[cfg(feature = "test-hooks")]
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct JacobianCheck {
+        /// Largest absolute difference of a Jacobian entry.
+        max_abs_error: f64,
+        /// Frobenius norm of the difference over that of the AutoDiff Jacobian.
+        relative_error: f64,
+        /// Largest difference of the residuals themselves.
+        residual_difference: f64,
+        /// Residuals of the cost (2 mono, 3 stereo).
+        residuals: usize,
+    }
+
+    /// Derivative check of a two-block (pose, point) BA cost.
+    #[cfg(feature = "test-hooks")]
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct BaJacobianCheck {
+        /// The 6-column pose block.
+        pose: JacobianCheck,
+        /// The 3-column point block.
+        point: JacobianCheck,
+    }
+
+    /// Derivative check of the pose-graph edge cost.
+    #[cfg(feature = "test-hooks")]
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct PoseGraphJacobianCheck {
+        /// The first pose block.
+        pose_i: JacobianCheck,
+        /// The second pose block.
+        pose_j: JacobianCheck,
+    }
+
+    /// Result of the loop-transform RANSAC.
+    #[cfg(feature = "test-hooks")]
+    #[derive(Clone, Debug, PartialEq)]
+    struct RigidFitResult {
+        /// Enough inliers.
+        found: bool,
+        /// T_c_w found.
+        cam_from_world: PoseVector,
+        /// Inliers.
+        n_inliers: usize,
+        /// One flag per pair.
+        inliers: Vec<bool>,
+    }
+
+    /// One keyframe for the triangulation check: pose, keypoints, their descriptors and depth.
+    #[cfg(feature = "test-hooks")]
+    struct TriangulationView {
+        /// T_c_w.
+        cam_from_world: PoseVector,
+        /// Undistorted keypoints.
+        keypoints: Vec<OrbKeypoint>,
+        /// 32 bytes per keypoint.
+        descriptors: Vec<u8>,
+        /// Depth per keypoint, metres; 0 = none.
+        depth: Vec<f32>,
+    }
+
+    /// A new map point made from keypoint `index_a` of one keyframe and `index_b` of the other.
+    #[cfg(feature = "test-hooks")]
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct TriangulatedPoint {
+        /// Keypoint index in the first keyframe.
+        index_a: usize,
+        /// Keypoint index in the second keyframe.
+        index_b: usize,
+        /// World position, metres.
+        position: Vec3,
+        /// Triangulated from the two rays (else placed by a keypoint's depth).
+        triangulated: bool,
+    }
+
+    /// What triangulation between two keyframes did.
+    #[cfg(feature = "test-hooks")]
+    struct TriangulationOutcome {
+        /// 1 when the pair was searched, 0 when its baseline was too short.
+        pairs: i64,
+        /// Matches that passed the descriptor, epipolar and orientation tests.
+        matches: i64,
+        /// Points triangulated from the rays.
+        triangulated: i64,
+        /// Points placed by a keypoint's depth.
+        from_depth: i64,
+        /// The new points.
+        points: Vec<TriangulatedPoint>,
+    }
+
+    unsafe extern "C++" {
+        include!("rdh/ffi/test_hooks.h");
+
+        /// Derivative check of the reprojection cost of one observation at `pose`.
+        #[cfg(feature = "test-hooks")]
+        fn check_reprojection_jacobian(
+            observation: &PoseObservation,
+            camera: &PinholeParams,
+            bf: f64,
+            pose: &PoseVector,
+        ) -> Result<JacobianCheck>;
+        /// Derivative check of the BA cost of `observation` (its point is the point block) at
+        /// `pose`, both blocks.
+        #[cfg(feature = "test-hooks")]
+        fn check_ba_jacobian(
+            observation: &PoseObservation,
+            camera: &PinholeParams,
+            bf: f64,
+            pose: &PoseVector,
+        ) -> Result<BaJacobianCheck>;
         /// AutoDiff against central differences for the pose-graph edge cost.
+        #[cfg(feature = "test-hooks")]
         fn check_pose_graph_jacobian(
             pose_i: &PoseVector,
             pose_j: &PoseVector,
@@ -1058,12 +1064,21 @@ mod bridge {
             weight: f64,
         ) -> Result<PoseGraphJacobianCheck>;
         /// SE(3) RANSAC of the loop transform (camera points, their world matches).
+        #[cfg(feature = "test-hooks")]
         fn fit_loop_transform(
             in_camera: &[Vec3],
             in_world: &[Vec3],
             camera: &PinholeParams,
             bf: f64,
         ) -> Result<RigidFitResult>;
+        /// Local mapping's triangulation of new points between two keyframes `a` and `b` of
+        /// an otherwise empty map (no vocabulary: every free keypoint pair is a candidate).
+        #[cfg(feature = "test-hooks")]
+        fn triangulate_keyframe_pair(
+            settings: &SlamSettings,
+            a: &TriangulationView,
+            b: &TriangulationView,
+        ) -> Result<TriangulationOutcome>;
     }
 }
 

@@ -1,10 +1,9 @@
 //! rdhslam: visual SLAM for indoor scenes with moving people, from RGB-D plus thermal.
 //!
 //! The root package is the facade: it re-exports the stage crates, owns the one `cxx` bridge to
-//! the C++ backend ([`ffi`], used only by its safe wrapper [`slam`]), the pipeline that ties the
-//! stages together ([`pipeline`]), the plots, the ghost measurement of dense maps against
-//! synthetic ground truth ([`ghosts`]) and, with the cargo feature `rerun`, the Rerun recording
-//! of a run (`viewer`).
+//! the C++ backend (private, used only by its safe wrapper [`slam`]), the pipeline that ties the
+//! stages together ([`pipeline`]), the plots and, with the cargo feature `rerun`, the Rerun
+//! recording of a run (`viewer`).
 
 pub use rdh_bag as bag;
 pub use rdh_core as core;
@@ -13,8 +12,7 @@ pub use rdh_mask as mask;
 pub use rdh_register as register;
 
 pub mod dense;
-pub mod ffi;
-pub mod ghosts;
+mod ffi;
 pub mod pipeline;
 pub mod plot;
 pub mod slam;

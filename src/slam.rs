@@ -1,4 +1,4 @@
-//! Safe Rust face of the C++ backend, and the only user of the bridge in [`crate::ffi`].
+//! Safe Rust face of the C++ backend, and the only user of the (private) `cxx` bridge.
 //!
 //! Tracking features: ORB extraction with a static mask and brute-force matching
 //! ([`extract_orb`], [`match_descriptors`]); pose-only optimisation on Ceres
@@ -18,34 +18,26 @@ mod orb;
 mod place_database;
 mod pose;
 mod system;
+#[cfg(feature = "test-hooks")]
+pub mod test_hooks;
+#[cfg(feature = "test-hooks")]
 mod triangulation;
 mod vocabulary;
 
-pub use ba::{
-    bundle_adjust, check_ba_jacobian, BaJacobianCheck, BaObservation, BaPose, BaResult, BaSettings,
-};
+pub use ba::{bundle_adjust, BaObservation, BaPose, BaResult, BaSettings};
 pub use odometry::{OdometrySettings, OdometryStep, RgbdOdometry};
 pub use orb::{
     extract_orb, hamming, match_descriptors, DescriptorMatch, MatchOptions, OrbFeatures,
     OrbKeypoint, OrbSettings, DESCRIPTOR_BYTES,
 };
 pub use place_database::{KeyframeDatabase, PlaceCandidate};
-pub use pose::{
-    check_reprojection_jacobian, optimize_pose, JacobianCheck, Pinhole, PoseEstimate,
-    PoseObservation, PoseOptimSettings,
-};
+pub use pose::{optimize_pose, Pinhole, PoseEstimate, PoseObservation, PoseOptimSettings};
 pub use system::{
     FrameStats, LocalBaRecord, MapPoint, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint,
     TrackingMethod, TrackingState, DEFAULT_BASELINE_M, DEFAULT_TH_DEPTH,
 };
 // Loop closing.
-pub use system::{
-    check_pose_graph_jacobian, fit_loop_transform, LoopClosingSettings, LoopCounters, LoopEvent,
-    LoopTransform, PoseGraphJacobianCheck,
-};
-pub use triangulation::{
-    triangulate_keyframe_pair, NewPoint, PairTriangulation, TriangulationKeyframe,
-};
+pub use system::{LoopClosingSettings, LoopCounters, LoopEvent};
 pub use vocabulary::{BowVector, TrainOptions, Vocabulary, VocabularyInfo};
 
 use rdh_core::atomic::{commit_temporary, temporary_sibling};

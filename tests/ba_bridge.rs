@@ -10,9 +10,9 @@
 mod common;
 use common::Rng;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use rdhslam::slam::test_hooks::check_ba_jacobian;
 use rdhslam::slam::{
-    bundle_adjust, check_ba_jacobian, BaObservation, BaPose, BaResult, BaSettings, Pinhole,
-    PoseObservation, SlamError,
+    bundle_adjust, BaObservation, BaPose, BaResult, BaSettings, Pinhole, PoseObservation, SlamError,
 };
 use std::time::Instant;
 

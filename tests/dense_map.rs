@@ -5,7 +5,7 @@
 //!
 //! Map points are compared in the ground-truth world: the SLAM world (the first keyframe's camera)
 //! is moved there with the first keyframe's true pose. The measurement itself is library code
-//! ([`rdhslam::ghosts`]), shared with `rdhslam bench`.
+//! ([`rdhslam::eval::person_points`]), shared with `rdhslam bench`.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -13,11 +13,11 @@ mod common;
 use common::{rdhslam, rendered, run_json, BIN};
 use rdhslam::core::tum::read_tum;
 use rdhslam::dense::read_octomap_info;
+use rdhslam::eval::person_points::point_grid::PointGrid;
+use rdhslam::eval::person_points::static_surface::true_static_surface;
+use rdhslam::eval::person_points::truth_frame::{self, map_in_truth};
+use rdhslam::eval::person_points::PersonPointReference;
 use rdhslam::eval::Alignment;
-use rdhslam::ghosts::point_grid::PointGrid;
-use rdhslam::ghosts::static_surface::true_static_surface;
-use rdhslam::ghosts::truth_frame::{self, map_in_truth};
-use rdhslam::ghosts::GhostReference;
 use std::path::Path;
 use std::process::Command;
 
@@ -76,7 +76,7 @@ fn pcd_points(path: &Path) -> usize {
     n
 }
 
-/// SLAM world -> ground-truth world (see [`rdhslam::ghosts::truth_frame`]).
+/// SLAM world -> ground-truth world (see [`rdhslam::eval::person_points::truth_frame`]).
 fn slam_to_truth(seq: &Path, out: &Path) -> Alignment {
     let gt = read_tum(&seq.join("groundtruth.txt")).unwrap();
     let kf = read_tum(&out.join("KeyFrameTrajectory.txt")).unwrap();
@@ -191,7 +191,7 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
         "-q",
     ]);
 
-    let reference = GhostReference::read(&seq).unwrap();
+    let reference = PersonPointReference::read(&seq).unwrap();
     let mut shares = Vec::new();
     for (name, out) in [("thermal mask", &masked), ("no mask", &plain)] {
         let ply = check_files(out);
@@ -333,7 +333,7 @@ fn free_space_check_keeps_walkers_outside_the_thermal_view_out_of_the_map() {
         checked.to_str().unwrap(),
         "-q",
     ]);
-    let reference = GhostReference::read(&seq).unwrap();
+    let reference = PersonPointReference::read(&seq).unwrap();
     let align = slam_to_truth(&seq, &plain);
     let mut figures = Vec::new();
     for (name, ply, stats) in [

@@ -6,7 +6,8 @@
 mod common;
 use common::Rng;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use rdhslam::slam::{check_pose_graph_jacobian, fit_loop_transform, Pinhole};
+use rdhslam::slam::test_hooks::{check_pose_graph_jacobian, fit_loop_transform};
+use rdhslam::slam::Pinhole;
 
 const CAM: Pinhole = Pinhole {
     fx: 365.0,

@@ -9,9 +9,8 @@
 mod common;
 use common::Rng;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use rdhslam::slam::{
-    check_reprojection_jacobian, optimize_pose, Pinhole, PoseObservation, PoseOptimSettings,
-};
+use rdhslam::slam::test_hooks::check_reprojection_jacobian;
+use rdhslam::slam::{optimize_pose, Pinhole, PoseObservation, PoseOptimSettings};
 
 const CAM: Pinhole = Pinhole {
     fx: 585.0,

@@ -10,10 +10,8 @@
 mod common;
 use common::Rng;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use rdhslam::slam::{
-    triangulate_keyframe_pair, OrbKeypoint, Pinhole, SlamSettings, TriangulationKeyframe,
-    DESCRIPTOR_BYTES,
-};
+use rdhslam::slam::test_hooks::{triangulate_keyframe_pair, TriangulationKeyframe};
+use rdhslam::slam::{OrbKeypoint, Pinhole, SlamSettings, DESCRIPTOR_BYTES};
 
 const CAM: Pinhole = Pinhole {
     fx: 585.0,

@@ -4,7 +4,7 @@
 //! (run without the mask: it has no thermal stream). After each synthetic run its dense map is
 //! rebuilt from its keyframes (`rdhslam map` with the default settings, the map `rdhslam run`
 //! makes) and its ghost share measured against the sequence's true bodies and static surface
-//! ([`rdhslam::ghosts`]); `--no-ghosts` skips that. Prints a markdown table of medians over the
+//! ([`rdhslam::eval::person_points`]); `--no-ghosts` skips that. Prints a markdown table of medians over the
 //! seeds and writes it with the per-run figures to `OUT/bench.md` and `OUT/bench.json`.
 
 use super::progress::Progress;
@@ -14,9 +14,9 @@ use rdhslam::core::atomic::write_atomic;
 use rdhslam::core::tum::read_tum;
 use rdhslam::dense::rebuild::rebuild_map;
 use rdhslam::dense::DenseSettings;
+use rdhslam::eval::person_points::truth_frame::{map_in_truth, slam_to_truth};
+use rdhslam::eval::person_points::PersonPointReference;
 use rdhslam::eval::{ape, rpe, AlignMode, ApeOptions, RpeOptions};
-use rdhslam::ghosts::truth_frame::{map_in_truth, slam_to_truth};
-use rdhslam::ghosts::GhostReference;
 use rdhslam::pipeline::settings::RunSettings;
 use rdhslam::pipeline::{report, run as run_pipeline, MaskSource, RunConfig};
 use rdhslam::slam::TrackingState;
@@ -156,7 +156,7 @@ fn run_one(
     settings: &RunSettings,
     mask: MaskSource,
     preload: bool,
-    ghosts: Option<&GhostReference>,
+    ghosts: Option<&PersonPointReference>,
     out: &Path,
 ) -> Result<RunFigures> {
     let config = RunConfig {
@@ -226,7 +226,7 @@ fn run_one(
 fn measure_ghosts(
     sequence: &Path,
     out: &Path,
-    reference: &GhostReference,
+    reference: &PersonPointReference,
     gt: &rdhslam::core::Trajectory,
 ) -> Result<GhostFigures> {
     let start = Instant::now();
@@ -373,7 +373,7 @@ pub fn run(args: &BenchArgs, quiet: bool) -> Result<()> {
             } else {
                 bar.set_message(format!("{name}: true bodies and static surface"));
                 let start = Instant::now();
-                let reference = GhostReference::read(&seq)
+                let reference = PersonPointReference::read(&seq)
                     .with_context(|| format!("ghost reference of {}", seq.display()))?;
                 row.ms_ghost_reference
                     .push(start.elapsed().as_secs_f64() * 1e3);

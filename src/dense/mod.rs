@@ -43,11 +43,11 @@ pub use cloud::{statistical_outlier_filter, voxel_filter, ColoredCloud};
 pub use octomap::{read_octomap_info, Aabb, OctomapBuilder, OctomapInfo, VoxelState};
 
 use crate::pipeline::ms;
-use crate::pipeline::undistort::Undistorter;
 use crate::slam::Pinhole;
 use anyhow::{bail, ensure, Context, Result};
 use cloud_io::{write_pcd, write_ply};
 use free_space::{dynamic_points, grow_drops, transform, DepthView, View, GROW_RINGS};
+use rdh_core::undistort::Undistorter;
 use rdh_core::{RdhFrame, Trajectory};
 use rdh_mask::{PERSON, STATIC, UNKNOWN};
 use std::collections::HashMap;

@@ -6,11 +6,11 @@
 
 use super::{DenseMap, DenseMapper, DenseSettings};
 use crate::pipeline::settings::RunSettings;
-use crate::pipeline::undistort::Undistorter;
 use crate::pipeline::{open_inputs, pinhole, MaskSource, Preparer, RunConfig};
 use anyhow::{bail, Context, Result};
 use rdh_core::trajectory_file::TrajectoryFormat;
 use rdh_core::tum::read_tum;
+use rdh_core::undistort::Undistorter;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 

@@ -4,8 +4,8 @@
 //! keyed by keyframe timestamp and the map is built from them only after the last frame.
 
 use super::DenseMapper;
-use crate::pipeline::undistort::Undistorter;
 use anyhow::{anyhow, Context, Result};
+use rdh_core::undistort::Undistorter;
 use rdh_core::RdhFrame;
 use std::sync::mpsc::{sync_channel, SyncSender};
 use std::thread::JoinHandle;

@@ -1,7 +1,7 @@
 //! The whole pipeline on a recorded or synthetic sequence: read each raw frame triple, register
 //! RGB and thermal into the depth camera's frame (`rdh-register`), find the people in the thermal
-//! image (`rdh-mask`), resample onto the ideal pinhole camera ([`undistort`]), and track with the
-//! SLAM core ([`crate::slam::SlamSystem`]) using only static pixels. The frames that become
+//! image (`rdh-mask`), resample onto the ideal pinhole camera ([`rdh_core::undistort`]), and
+//! track with the SLAM core ([`crate::slam::SlamSystem`]) using only static pixels. The frames that become
 //! keyframes also feed the dense map ([`crate::dense`], in its own thread), built from the final
 //! keyframe poses at the end.
 //! Outputs (TUM trajectories, `run.json`, the map files) are written by [`report`]. Frames come
@@ -17,7 +17,6 @@ pub mod resources;
 pub mod settings;
 pub mod source;
 pub mod stop;
-pub mod undistort;
 
 use crate::dense::worker::{DenseWorker, KeyframeImages};
 use crate::dense::{DenseMap, DenseMapper, DenseSettings};
@@ -26,6 +25,7 @@ use crate::slam::{LoopClosingSettings, LoopCounters, LoopEvent};
 use anyhow::{bail, Context, Result};
 use rdh_core::sequence::read_gray_png;
 use rdh_core::trajectory_file::TrajectoryFormat;
+use rdh_core::undistort::Undistorter;
 use rdh_core::{Rig, Trajectory};
 use rdh_mask::{MaskSettings, Masker, PERSON, STATIC, UNKNOWN};
 use rdh_register::{RegisterOptions, Registrar};
@@ -34,7 +34,6 @@ use source::{BagInput, FrameSource};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use stop::StopSignal;
-use undistort::Undistorter;
 
 /// Where the person mask of each frame comes from.
 #[derive(Clone, Debug, PartialEq)]

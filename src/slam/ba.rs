@@ -17,10 +17,11 @@
 //! always move, also those seen only by fixed poses. Points and poses that no observation
 //! touches come back unchanged. The solver is Ceres's sparse Schur complement (points
 //! eliminated first); in the default deterministic mode it runs on one thread and the result
-//! is bit-for-bit repeatable. The two-block Jacobians are checked by [`check_ba_jacobian`].
+//! is bit-for-bit repeatable. The two-block Jacobians are checked against central differences
+//! (`test_hooks::check_ba_jacobian`, cargo feature `test-hooks`).
 
 use super::pose::{from_vector, to_vector};
-use super::{JacobianCheck, Pinhole, PoseObservation, SlamError};
+use super::{Pinhole, SlamError};
 use crate::ffi;
 use nalgebra::{Isometry3, Point3};
 
@@ -180,40 +181,5 @@ pub fn bundle_adjust(
         n_inliers: r.n_inliers,
         initial_cost: r.initial_cost,
         final_cost: r.final_cost,
-    })
-}
-
-/// Derivative check of a two-block bundle-adjustment cost, one comparison per block.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BaJacobianCheck {
-    /// The pose block: [angle-axis, translation], 6 columns.
-    pub pose: JacobianCheck,
-    /// The point block: world coordinates, 3 columns.
-    pub point: JacobianCheck,
-}
-
-fn check_from(c: &ffi::JacobianCheck) -> JacobianCheck {
-    JacobianCheck {
-        max_abs_error: c.max_abs_error,
-        relative_error: c.relative_error,
-        residual_difference: c.residual_difference,
-        residuals: c.residuals,
-    }
-}
-
-/// Check the bundle-adjustment cost of `observation` (the stereo cost when it has `u_right`,
-/// with `bf`) at `cam_from_world` and the point `observation.point_in_world`: its AutoDiff
-/// Jacobians with respect to the pose and to the point against Ceres's central differences of
-/// the same functor. Errors: the point is behind the camera, `sigma` <= 0.
-pub fn check_ba_jacobian(
-    observation: &PoseObservation,
-    camera: &Pinhole,
-    bf: f64,
-    cam_from_world: &Isometry3<f64>,
-) -> Result<BaJacobianCheck, SlamError> {
-    let c = ffi::check_ba_jacobian(&observation.into(), camera, bf, &to_vector(cam_from_world))?;
-    Ok(BaJacobianCheck {
-        pose: check_from(&c.pose),
-        point: check_from(&c.point),
     })
 }

@@ -8,7 +8,7 @@
 //! runs Levenberg-Marquardt over the current inliers (Huber loss with delta = sqrt(threshold)
 //! in the first two rounds), then reclassifies every observation by chi-square against 5.991
 //! (mono, 2 DOF) or 7.815 (stereo, 3 DOF). Ceres AutoDiff Jacobians are checked against
-//! central differences by [`check_reprojection_jacobian`].
+//! central differences (`test_hooks::check_reprojection_jacobian`, cargo feature `test-hooks`).
 
 use super::SlamError;
 use crate::ffi;
@@ -134,42 +134,5 @@ pub fn optimize_pose(
         n_inliers: r.n_inliers,
         final_cost: r.final_cost,
         inlier_chi2: r.inlier_chi2,
-    })
-}
-
-/// AutoDiff Jacobians of a reprojection cost compared with central differences.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct JacobianCheck {
-    /// Largest absolute difference of a Jacobian entry.
-    pub max_abs_error: f64,
-    /// Frobenius norm of the difference over that of the AutoDiff Jacobian.
-    pub relative_error: f64,
-    /// Largest difference of the residuals themselves (should be 0).
-    pub residual_difference: f64,
-    /// Residuals of the cost: 2 (mono) or 3 (stereo).
-    pub residuals: usize,
-}
-
-/// Check the Ceres cost of `observation` (the stereo cost when it has `u_right`, with `bf`) at
-/// `cam_from_world`: its AutoDiff Jacobian with respect to [angle-axis, translation] against
-/// Ceres's central differences of the same functor. Errors: the point is behind the camera,
-/// `sigma` <= 0.
-pub fn check_reprojection_jacobian(
-    observation: &PoseObservation,
-    camera: &Pinhole,
-    bf: f64,
-    cam_from_world: &Isometry3<f64>,
-) -> Result<JacobianCheck, SlamError> {
-    let c = ffi::check_reprojection_jacobian(
-        &observation.into(),
-        camera,
-        bf,
-        &to_vector(cam_from_world),
-    )?;
-    Ok(JacobianCheck {
-        max_abs_error: c.max_abs_error,
-        relative_error: c.relative_error,
-        residual_difference: c.residual_difference,
-        residuals: c.residuals,
     })
 }

@@ -9,10 +9,7 @@
 //! [`SlamSystem::track`] must be undistorted (pinhole) and of the settings' size.
 
 mod loop_closing;
-pub use loop_closing::{
-    check_pose_graph_jacobian, fit_loop_transform, LoopClosingSettings, LoopCounters, LoopEvent,
-    LoopTransform, PoseGraphJacobianCheck,
-};
+pub use loop_closing::{LoopClosingSettings, LoopCounters, LoopEvent};
 
 use super::orb::OrbSettings;
 use super::pose::{from_vector, Pinhole};

@@ -2,10 +2,10 @@
 
 use super::encode;
 use crate::ffi::MaskValue;
-use crate::pipeline::undistort::Undistorter;
 use crate::pipeline::TrackedFrame;
 use crate::slam::{SlamSystem, TrackingState};
 use anyhow::{Context, Result};
+use rdh_core::undistort::Undistorter;
 use rdh_core::{Pose, Rig};
 use rerun::{
     AnnotationContext, ChannelDatatype, Color, EncodedDepthImage, EncodedImage, ImageFormat,

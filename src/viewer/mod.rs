@@ -8,8 +8,8 @@
 //!   tracker uses (undistorted depth camera), with the images below it in that camera:
 //!   `colour` (registered colour, JPEG), `depth` (millimetre PNG), `thermal` (registered
 //!   thermal, JPEG), `mask` (segmentation: person / unknown / static, the values of
-//!   [`crate::ffi::MaskValue`]), `keypoints/inliers`, `keypoints/outliers` (matched, rejected
-//!   by the pose optimisation) and `keypoints/unmatched`;
+//!   `rdh_mask::{PERSON, UNKNOWN, STATIC}`), `keypoints/inliers`, `keypoints/outliers`
+//!   (matched, rejected by the pose optimisation) and `keypoints/unmatched`;
 //! - `world/keyframes` (keyframe centres) and `world/map_points` (verified green, unverified
 //!   orange), logged at each new keyframe;
 //! - `tracking/log` (state and method per frame), `tracking/features`, `tracking/inliers`,
@@ -23,10 +23,10 @@ mod encode;
 mod frame;
 mod summary;
 
-use crate::pipeline::undistort::Undistorter;
 use crate::pipeline::{RunObserver, RunOutput, TrackedFrame};
 use anyhow::{Context, Result};
 use rdh_core::atomic::{commit_temporary, temporary_sibling};
+use rdh_core::undistort::Undistorter;
 use rdh_core::Rig;
 use std::path::{Path, PathBuf};
 

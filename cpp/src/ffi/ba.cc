@@ -2,12 +2,9 @@
 
 #include "convert.h"
 #include "rdh/ffi/guard.h"
-#include "rdh/optim/ba_costs.h"
 #include "rdh/optim/bundle_adjustment.h"
-#include "rdh/optim/jacobian_check.h"
 #include "rdhslam/src/ffi.rs.h"
 
-#include <memory>
 #include <stdexcept>
 #include <vector>
 
@@ -62,36 +59,6 @@ BaResult bundle_adjust(rust::Slice<const BaPose> poses, rust::Slice<const Vec3> 
     out.n_inliers = static_cast<std::size_t>(r.n_inliers);
     out.initial_cost = r.initial_cost;
     out.final_cost = r.final_cost;
-    return out;
-  });
-}
-
-BaJacobianCheck check_ba_jacobian(const PoseObservation& observation, const PinholeParams& camera,
-                                  double bf, const PoseVector& pose) {
-  return guarded("check_ba_jacobian", [&] {
-    const auto cam = to_pinhole(camera);
-    if (!(observation.sigma > 0)) {
-      throw std::invalid_argument("check_ba_jacobian: sigma must be > 0");
-    }
-    const Eigen::Vector2d uv(observation.u, observation.v);
-    std::unique_ptr<ceres::CostFunction> analytic;
-    std::unique_ptr<ceres::CostFunction> numeric;
-    if (observation.stereo) {
-      const Eigen::Vector3d uvr(observation.u, observation.v, observation.u_right);
-      analytic.reset(rdh::optim::make_ba_stereo_cost(uvr, cam, bf, observation.sigma));
-      numeric.reset(rdh::optim::make_ba_stereo_cost_numeric(uvr, cam, bf, observation.sigma));
-    } else {
-      analytic.reset(rdh::optim::make_ba_mono_cost(uv, cam, observation.sigma));
-      numeric.reset(rdh::optim::make_ba_mono_cost_numeric(uv, cam, observation.sigma));
-    }
-    const auto p = to_pose(pose);
-    const auto& x = observation.point_in_world;
-    const auto c = rdh::optim::compare_block_jacobians(
-        *analytic, *numeric, {std::vector<double>(p.begin(), p.end()), {x[0], x[1], x[2]}});
-    BaJacobianCheck out;
-    const int m = analytic->num_residuals();
-    out.pose = to_check(c.blocks.at(0), m);
-    out.point = to_check(c.blocks.at(1), m);
     return out;
   });
 }

@@ -2,7 +2,6 @@
 // shared by the adapters. Private to cpp/src/ffi; include after "rdhslam/src/ffi.rs.h".
 #pragma once
 
-#include "rdh/optim/jacobian_check.h"
 #include "rdh/optim/pose_optimizer.h"
 #include "rdh/orb/types.h"
 #include "rdh/slam/settings.h"
@@ -49,6 +48,17 @@ inline rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
   return out;
 }
 
+/// A pose-optimisation observation of the bridge in the optimiser's type.
+inline rdh::optim::PoseObservation to_observation(const PoseObservation& o) {
+  rdh::optim::PoseObservation out;
+  out.point_in_world = {o.point_in_world[0], o.point_in_world[1], o.point_in_world[2]};
+  out.pixel = {o.u, o.v};
+  out.stereo = o.stereo;
+  out.u_right = o.u_right;
+  out.sigma = o.sigma;
+  return out;
+}
+
 inline rdh::optim::Pinhole to_pinhole(const PinholeParams& c) { return {c.fx, c.fy, c.cx, c.cy}; }
 
 inline rdh::optim::PoseVector to_pose(const PoseVector& p) {
@@ -60,16 +70,6 @@ inline PoseVector from_pose(const rdh::optim::PoseVector& p) {
   PoseVector out;
   out.angle_axis = {p[0], p[1], p[2]};
   out.translation = {p[3], p[4], p[5]};
-  return out;
-}
-
-/// One block's derivative check; `residuals` is the cost's residual count.
-inline JacobianCheck to_check(const rdh::optim::JacobianComparison& c, int residuals) {
-  JacobianCheck out;
-  out.max_abs_error = c.max_abs_error;
-  out.relative_error = c.relative_error;
-  out.residual_difference = c.residual_difference;
-  out.residuals = static_cast<std::size_t>(residuals);
   return out;
 }
 

@@ -2,28 +2,13 @@
 
 #include "convert.h"
 #include "rdh/ffi/guard.h"
-#include "rdh/optim/jacobian_check.h"
 #include "rdh/optim/pose_optimizer.h"
 #include "rdhslam/src/ffi.rs.h"
 
-#include <memory>
 #include <stdexcept>
 #include <vector>
 
 namespace rdh::ffi {
-namespace {
-
-rdh::optim::PoseObservation to_observation(const PoseObservation& o) {
-  rdh::optim::PoseObservation out;
-  out.point_in_world = {o.point_in_world[0], o.point_in_world[1], o.point_in_world[2]};
-  out.pixel = {o.u, o.v};
-  out.stereo = o.stereo;
-  out.u_right = o.u_right;
-  out.sigma = o.sigma;
-  return out;
-}
-
-}  // namespace
 
 PoseResult optimize_pose(rust::Slice<const PoseObservation> observations,
                          const PinholeParams& camera, const PoseVector& initial,
@@ -48,31 +33,6 @@ PoseResult optimize_pose(rust::Slice<const PoseObservation> observations,
     out.final_cost = r.final_cost;
     out.inlier_chi2 = r.inlier_chi2;
     return out;
-  });
-}
-
-JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
-                                          const PinholeParams& camera, double bf,
-                                          const PoseVector& pose) {
-  return guarded("check_reprojection_jacobian", [&] {
-    const auto o = to_observation(observation);
-    const auto cam = to_pinhole(camera);
-    if (!(o.sigma > 0))
-      throw std::invalid_argument("check_reprojection_jacobian: sigma must be > 0");
-    std::unique_ptr<ceres::CostFunction> analytic;
-    std::unique_ptr<ceres::CostFunction> numeric;
-    if (o.stereo) {
-      const Eigen::Vector3d uvr(o.pixel.x(), o.pixel.y(), o.u_right);
-      analytic.reset(rdh::optim::make_stereo_cost(o.point_in_world, uvr, cam, bf, o.sigma));
-      numeric.reset(rdh::optim::make_stereo_cost_numeric(o.point_in_world, uvr, cam, bf, o.sigma));
-    } else {
-      analytic.reset(rdh::optim::make_mono_cost(o.point_in_world, o.pixel, cam, o.sigma));
-      numeric.reset(rdh::optim::make_mono_cost_numeric(o.point_in_world, o.pixel, cam, o.sigma));
-    }
-    const auto p = to_pose(pose);
-    const auto c =
-        rdh::optim::compare_jacobians(*analytic, *numeric, std::vector<double>(p.begin(), p.end()));
-    return to_check(c, analytic->num_residuals());
   });
 }
 

@@ -43,8 +43,7 @@ optim::BaResult solve_global_ba(const GlobalBaProblem& problem, const slam::Slam
   s.deterministic = settings.deterministic;
   s.abort = abort;
   const auto& c = settings.camera;
-  return optim::bundle_adjust(problem.poses, problem.positions, problem.observations,
-                              {c.fx, c.fy, c.cx, c.cy}, s);
+  return optim::bundle_adjust(problem.poses, problem.positions, problem.observations, c, s);
 }
 
 void apply_global_ba(map::Map& map, const GlobalBaProblem& problem, const optim::BaResult& result) {

@@ -13,16 +13,14 @@ LoopClosing::LoopClosing(const slam::SlamSettings& settings, map::Map& map,
       map_(map),
       map_access_(map_access),
       detector_(loop_settings_.min_consistency) {
-  if (map_access_.threaded()) worker_ = std::thread([this] { worker(); });
+  if (map_access_.threaded()) {
+    queue_.emplace("loop closing", [this](map::Id kf) { process(kf); });
+  }
 }
 
 LoopClosing::~LoopClosing() {
-  {
-    std::lock_guard<std::mutex> lock(state_mutex_);
-    stop_ = true;
-  }
-  state_changed_.notify_all();
-  if (worker_.joinable()) worker_.join();
+  // The loop thread starts global BAs: it stops first.
+  queue_.reset();
   stop_global_ba();
 }
 
@@ -34,7 +32,7 @@ void LoopClosing::configure(const LoopSettings& s) {
         "and min_inliers >= 3 are required");
   }
   std::lock_guard<std::mutex> lock(state_mutex_);
-  if (stats_.keyframes_checked > 0 || !queue_.empty()) {
+  if (stats_.keyframes_checked > 0 || (queue_ && !queue_->empty())) {
     throw std::logic_error("loop closing: configure before the first keyframe");
   }
   loop_settings_ = s;
@@ -47,47 +45,17 @@ void LoopClosing::submit(map::Id keyframe) {
     process(keyframe);
     return;
   }
-  {
-    std::lock_guard<std::mutex> lock(state_mutex_);
-    queue_.push_back(keyframe);
-  }
-  state_changed_.notify_all();
-}
-
-void LoopClosing::worker() {
-  for (;;) {
-    map::Id kf = map::kNone;
-    {
-      std::unique_lock<std::mutex> lock(state_mutex_);
-      state_changed_.wait(lock, [this] { return stop_ || !queue_.empty(); });
-      if (stop_ || queue_.empty()) return;
-      kf = queue_.front();
-      queue_.pop_front();
-      busy_ = true;
-    }
-    std::string error;
-    try {
-      process(kf);
-    } catch (const std::exception& e) {
-      error = e.what();
-    }
-    {
-      std::lock_guard<std::mutex> lock(state_mutex_);
-      busy_ = false;
-      if (!error.empty() && error_.empty()) error_ = error;
-    }
-    state_changed_.notify_all();
-  }
+  queue_->push(keyframe);
 }
 
 void LoopClosing::finish() {
-  if (map_access_.threaded()) {
-    std::unique_lock<std::mutex> lock(state_mutex_);
-    state_changed_.wait(lock, [this] { return queue_.empty() && !busy_; });
-  }
+  if (queue_) queue_->wait_idle();
   if (global_ba_thread_.joinable()) global_ba_thread_.join();
+  if (queue_) queue_->rethrow_error();
   std::lock_guard<std::mutex> lock(state_mutex_);
-  if (!error_.empty()) throw std::runtime_error("loop closing: " + error_);
+  if (!global_ba_error_.empty()) {
+    throw std::runtime_error("loop closing: global BA: " + global_ba_error_);
+  }
 }
 
 std::vector<LoopEvent> LoopClosing::events() const {
@@ -168,7 +136,7 @@ void LoopClosing::process(map::Id keyframe) {
         run_global_ba(event_index);
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(state_mutex_);
-        if (error_.empty()) error_ = std::string("global BA: ") + e.what();
+        if (global_ba_error_.empty()) global_ba_error_ = e.what();
       }
     });
   }

@@ -95,7 +95,7 @@ bool LoopClosing::compute_loop(map::Id keyframe, const std::vector<map::Id>& can
     }
     Se3RansacSettings rs;
     rs.bf = cam.bf;
-    const Se3RansacResult ransac = se3_ransac(pairs, {cam.fx, cam.fy, cam.cx, cam.cy}, rs);
+    const Se3RansacResult ransac = se3_ransac(pairs, cam, rs);
     if (!ransac.found) {
       count_rejected(RejectStage::Ransac, n_bow, ransac.n_inliers, 0);
       continue;

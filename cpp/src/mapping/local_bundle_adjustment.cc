@@ -118,7 +118,7 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe, std::unique_lock<st
     // Ceres works on copies: the map may change while the lock is released.
     if (lock != nullptr) lock->unlock();
     try {
-      r = optim::bundle_adjust(p.poses, p.positions, p.observations, {c.fx, c.fy, c.cx, c.cy}, s);
+      r = optim::bundle_adjust(p.poses, p.positions, p.observations, c, s);
     } catch (const std::runtime_error&) {
       failed = true;
     }

@@ -14,51 +14,37 @@ System::System(const SlamSettings& settings)
       tracker_(
           settings_, map_,
           [this](map::Id kf) {
-            if (settings_.deterministic) {
-              schedule(kf);
+            if (threaded()) {
+              mapping_queue_->push(kf);
             } else {
-              enqueue(kf);
+              schedule(kf);
             }
           },
           map_access()),
       loop_(settings_, map_, map_access()) {
-  if (settings_.deterministic) {
+  if (!threaded()) {
     mapping_.set_keyframes_waiting([this] { return !scheduled_.empty(); });
     tracker_.set_mapping_status([this] {
       return tracking::MappingStatus{scheduled_.empty(),
                                      scheduled_.empty() ? 0 : scheduled_.size() - 1};
     });
-  } else {
-    tracker_.set_mapping_status([this] {
-      std::lock_guard<std::mutex> lock(queue_mutex_);
-      return tracking::MappingStatus{queue_.empty() && !busy_, queue_.size()};
-    });
-    mapping_.set_abort_flag(&abort_ba_);
-    mapping_.set_keyframes_waiting([this] {
-      std::lock_guard<std::mutex> lock(queue_mutex_);
-      return !queue_.empty();
-    });
-    worker_ = std::thread([this] { mapping_loop(); });
+    return;
   }
+  // A keyframe pushed while local mapping works interrupts its bundle adjustment: the new
+  // keyframe matters more than polishing the previous window.
+  mapping_queue_.emplace(
+      "local mapping", [this](map::Id kf) { map_keyframe(kf); }, &abort_ba_);
+  tracker_.set_mapping_status([this] {
+    const auto state = mapping_queue_->state();
+    return tracking::MappingStatus{state.idle, state.waiting};
+  });
+  mapping_.set_abort_flag(&abort_ba_);
+  mapping_.set_keyframes_waiting([this] { return !mapping_queue_->empty(); });
 }
 
 System::~System() {
-  {
-    std::lock_guard<std::mutex> lock(queue_mutex_);
-    stop_ = true;
-  }
-  queue_changed_.notify_all();
-  if (worker_.joinable()) worker_.join();
-}
-
-void System::enqueue(map::Id keyframe) {
-  {
-    std::lock_guard<std::mutex> lock(queue_mutex_);
-    queue_.push_back(keyframe);
-    // The new keyframe matters more than polishing the previous window.
-    if (busy_) abort_ba_ = true;
-  }
-  queue_changed_.notify_all();
+  // The mapping thread feeds loop closing: it stops first.
+  mapping_queue_.reset();
 }
 
 void System::process_now(map::Id keyframe) {
@@ -97,58 +83,28 @@ System::MappingTime System::process_due(long frame) {
   return time;
 }
 
-void System::mapping_loop() {
-  for (;;) {
-    map::Id kf = map::kNone;
-    {
-      std::unique_lock<std::mutex> lock(queue_mutex_);
-      queue_changed_.wait(lock, [this] { return stop_ || !queue_.empty(); });
-      if (queue_.empty()) return;
-      kf = queue_.front();
-      queue_.pop_front();
-      busy_ = true;
-      abort_ba_ = false;
-    }
-    std::string error;
-    try {
-      std::unique_lock<std::mutex> map_lock(map_mutex_);
-      mapping_.process(kf, &map_lock);
-      map_lock.unlock();
-      loop_.submit(kf);
-    } catch (const std::exception& e) {
-      error = e.what();
-    }
-    {
-      std::lock_guard<std::mutex> lock(queue_mutex_);
-      busy_ = false;
-      if (!error.empty() && mapping_error_.empty()) mapping_error_ = error;
-    }
-    queue_changed_.notify_all();
-  }
-}
-
-void System::rethrow_mapping_error() {
-  std::lock_guard<std::mutex> lock(queue_mutex_);
-  if (!mapping_error_.empty()) throw std::runtime_error("local mapping: " + mapping_error_);
+void System::map_keyframe(map::Id keyframe) {
+  std::unique_lock<std::mutex> map_lock(map_mutex_);
+  mapping_.process(keyframe, &map_lock);
+  // Released first, so the loop thread can start on the keyframe at once.
+  map_lock.unlock();
+  loop_.submit(keyframe);
 }
 
 void System::finish() {
-  if (settings_.deterministic) {
+  if (!threaded()) {
     process_due(-1);
     loop_.finish();
     return;
   }
-  {
-    std::unique_lock<std::mutex> lock(queue_mutex_);
-    queue_changed_.wait(lock, [this] { return queue_.empty() && !busy_; });
-  }
-  rethrow_mapping_error();
+  mapping_queue_->wait_idle();
+  mapping_queue_->rethrow_error();
   loop_.finish();
 }
 
 tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
                                    double timestamp) {
-  rethrow_mapping_error();
+  if (threaded()) mapping_queue_->rethrow_error();
   const MappingTime mapping = process_due(frames_tracked_);
   tracking::TrackStats stats = tracker_.track(gray, depth, mask, timestamp);
   ++frames_tracked_;

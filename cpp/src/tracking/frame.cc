@@ -68,8 +68,7 @@ int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) 
   }
   optim::PoseOptimSettings ps;
   ps.bf = camera.bf;
-  const auto r = optim::optimize_pose(used, {camera.fx, camera.fy, camera.cx, camera.cy},
-                                      map::to_pose_vector(cam_from_world), ps);
+  const auto r = optim::optimize_pose(used, camera, map::to_pose_vector(cam_from_world), ps);
   cam_from_world = map::from_pose_vector(r.cam_from_world);
   for (std::size_t k = 0; k < used_index.size(); ++k) outlier[used_index[k]] = !r.inliers[k];
   for (std::size_t i : judged) {

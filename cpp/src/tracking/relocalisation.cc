@@ -31,8 +31,6 @@ constexpr int kMinRelocalisationInliers = 50;
 constexpr float kBowRatio = 0.75F;
 constexpr double kProjectionRadius = 3.0;
 
-optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, c.cy}; }
-
 }  // namespace
 
 void Tracker::set_vocabulary(std::shared_ptr<const place::Vocabulary> vocabulary) {
@@ -125,7 +123,7 @@ bool Tracker::relocalise_against(map::Id candidate, const place::FeatureVector& 
   // The candidate's own pose is the guess PnP must beat.
   optim::PoseVector pose = map::to_pose_vector(map_.keyframe_pose(candidate));
   const OdometrySettings pnp;
-  if (pnp_ransac(object, image, pinhole(settings_.camera), pnp, pose) <
+  if (pnp_ransac(object, image, settings_.camera, pnp, pose) <
       static_cast<std::size_t>(kMinPnpInliers)) {
     return false;
   }

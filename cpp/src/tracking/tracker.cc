@@ -26,8 +26,6 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-optim::Pinhole pinhole(const map::FeatureCamera& c) { return {c.fx, c.fy, c.cx, c.cy}; }
-
 // Geometric check: a point is verified once this many frames found it where a static point
 // would be, with at most one inconsistent frame per kConsistentPerInconsistent consistent ones.
 constexpr int kVerifyFrames = 5;
@@ -398,7 +396,7 @@ bool Tracker::track_reference_keyframe(TrackStats& stats) {
   }
   OdometrySettings pnp;
   optim::PoseVector pose = map::to_pose_vector(current_.cam_from_world);
-  pnp_ransac(object, image, pinhole(settings_.camera), pnp, pose);
+  pnp_ransac(object, image, settings_.camera, pnp, pose);
   current_.cam_from_world = map::from_pose_vector(pose);
   const int inliers = optimise_pose();
   drop_outliers();

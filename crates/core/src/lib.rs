@@ -7,6 +7,7 @@
 //! - [`sequence`]: the sequence folder reader (TUM-style lists, timestamp association).
 //! - [`tum`], [`kitti`], [`euroc`]: trajectory files (TUM, KITTI odometry, EuRoC CSV);
 //!   [`trajectory_file`] tells them apart and reads or writes any of them.
+//! - [`undistort`]: images resampled from the distorted depth camera onto its ideal pinhole.
 //! - [`atomic`]: outputs written to a temporary name and renamed.
 //!
 //! Units are metres, seconds and radians inside the code; millimetres only at the file boundary.
@@ -26,6 +27,7 @@ pub mod sequence;
 mod text_lines;
 pub mod trajectory_file;
 pub mod tum;
+pub mod undistort;
 
 pub use calibration::{Rig, ThermalCamera, ThermalEncoding, ThermalPolarity};
 pub use camera::{Distortion, PinholeCamera};

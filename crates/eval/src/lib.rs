@@ -14,6 +14,9 @@
 //!    - [`compare`]: trajectory-vs-trajectory position difference (max / RMS / mean), the
 //!      paper's comparison of rdhslam against plain ORB-SLAM2.
 //!
+//! [`person_points`] measures a dense map instead: the share of its points that people left
+//! (near a true body, off the true static surface), against a synthetic sequence's ground truth.
+//!
 //! Assumptions, as in evo: timestamps of both trajectories are on the same clock up to a known
 //! constant offset; the association snaps to existing poses (no interpolation); alignment uses
 //! positions only. All result types serialise with serde (the CLI writes them to `eval.json`).
@@ -64,6 +67,7 @@ pub mod ape;
 pub mod associate;
 pub mod compare;
 pub mod error;
+pub mod person_points;
 pub mod rpe;
 pub mod stats;
 

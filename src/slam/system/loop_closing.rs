@@ -1,17 +1,15 @@
 //! Loop closing of the SLAM core (C++, `cpp/include/rdh/loop/loop_closing.h`): settings, the
-//! loops it closed, its counters, and checks of its building blocks (the pose-graph cost's
-//! derivatives, the 3D-3D RANSAC of the loop transform).
+//! loops it closed and its counters (its building blocks are checked one by one through
+//! `slam::test_hooks`).
 //!
 //! Model: ORB-SLAM2's loop closing in SE(3) (depth gives the scale): consistent BoW candidates,
 //! SE(3) RANSAC on 3D-3D matches, refinement by pose optimisation, fusion of duplicated points,
 //! pose-graph optimisation of the essential graph and a global bundle adjustment, all on Ceres.
 //! It needs the vocabulary ([`SlamSystem::set_vocabulary`]); without one no loop is detected.
 
-use super::super::pose::{from_vector, to_vector};
-use super::super::{JacobianCheck, Pinhole, SlamError};
+use super::super::SlamError;
 use super::SlamSystem;
 use crate::ffi;
-use nalgebra::{Isometry3, Point3};
 
 /// Loop closing settings; defaults are ORB-SLAM2's.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -175,80 +173,4 @@ impl SlamSystem {
             global_bas_interrupted: c.global_bas_interrupted,
         }
     }
-}
-
-/// Derivative check of the pose-graph edge cost, per pose block.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PoseGraphJacobianCheck {
-    /// The first pose (T_i).
-    pub pose_i: JacobianCheck,
-    /// The second pose (T_j).
-    pub pose_j: JacobianCheck,
-}
-
-fn to_check(c: &ffi::JacobianCheck) -> JacobianCheck {
-    JacobianCheck {
-        max_abs_error: c.max_abs_error,
-        relative_error: c.relative_error,
-        residual_difference: c.residual_difference,
-        residuals: c.residuals,
-    }
-}
-
-/// AutoDiff Jacobians of the pose-graph edge cost (measured T_i T_j^-1, poses T_c_w) against
-/// central differences. Errors: `weight` <= 0.
-pub fn check_pose_graph_jacobian(
-    pose_i: &Isometry3<f64>,
-    pose_j: &Isometry3<f64>,
-    measured_i_from_j: &Isometry3<f64>,
-    weight: f64,
-) -> Result<PoseGraphJacobianCheck, SlamError> {
-    let c = ffi::check_pose_graph_jacobian(
-        &to_vector(pose_i),
-        &to_vector(pose_j),
-        &to_vector(measured_i_from_j),
-        weight,
-    )?;
-    Ok(PoseGraphJacobianCheck {
-        pose_i: to_check(&c.pose_i),
-        pose_j: to_check(&c.pose_j),
-    })
-}
-
-/// The loop transform's RANSAC result.
-#[derive(Clone, Debug, PartialEq)]
-pub struct LoopTransform {
-    /// Enough inliers were found.
-    pub found: bool,
-    /// T_c_w taking the world points onto the camera points.
-    pub cam_from_world: Isometry3<f64>,
-    /// Number of inliers.
-    pub n_inliers: usize,
-    /// One flag per pair.
-    pub inliers: Vec<bool>,
-}
-
-/// SE(3) RANSAC of the loop transform on camera-frame points (their pixels are their
-/// projections) and their world matches. Errors: lists of different lengths, a camera point
-/// not in front of the camera, `bf` <= 0.
-pub fn fit_loop_transform(
-    in_camera: &[Point3<f64>],
-    in_world: &[Point3<f64>],
-    camera: &Pinhole,
-    bf: f64,
-) -> Result<LoopTransform, SlamError> {
-    let v = |p: &Point3<f64>| ffi::Vec3 {
-        x: p.x,
-        y: p.y,
-        z: p.z,
-    };
-    let c: Vec<ffi::Vec3> = in_camera.iter().map(v).collect();
-    let w: Vec<ffi::Vec3> = in_world.iter().map(v).collect();
-    let r = ffi::fit_loop_transform(&c, &w, camera, bf)?;
-    Ok(LoopTransform {
-        found: r.found,
-        cam_from_world: from_vector(&r.cam_from_world),
-        n_inliers: r.n_inliers,
-        inliers: r.inliers,
-    })
 }

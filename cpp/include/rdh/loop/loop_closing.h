@@ -18,10 +18,10 @@
 //  5. global bundle adjustment of all keyframes and points (rdh/loop/global_ba.h), first
 //     keyframe (and each unmerged map's first) fixed; keyframes and points made while it ran
 //     follow their parent / reference keyframe's correction.
-// Deterministic mode (synchronous map access): everything runs inside submit(). Threaded mode:
-// submit() queues the keyframe for the loop thread, which holds the map mutex while it detects
-// and corrects; global BA solves in its own thread on a copy without the mutex and is
-// interrupted (its result dropped) when a new loop is found or the system shuts down.
+// Deterministic mode: everything runs inside submit(). Threaded mode: submit() queues the
+// keyframe for the loop thread, which holds the map mutex while it detects and corrects; global BA
+// solves in its own thread on a copy without the mutex and is interrupted (its result dropped) when
+// a new loop is found or the system shuts down.
 #pragma once
 
 #include "rdh/loop/global_ba.h"
@@ -29,11 +29,11 @@
 #include "rdh/map/map.h"
 #include "rdh/map/map_access.h"
 #include "rdh/slam/settings.h"
+#include "rdh/slam/work_queue.h"
 
 #include <atomic>
-#include <condition_variable>
-#include <deque>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <utility>
@@ -114,7 +114,8 @@ struct LoopMatch {
 /// The loop closer.
 class LoopClosing {
  public:
-  /// Threaded `map_access`: the loop thread starts; synchronous: submit() runs everything.
+  /// In the threaded mode of `map_access` the loop thread starts; in the deterministic one
+  /// submit() runs everything.
   LoopClosing(const slam::SlamSettings& settings, map::Map& map, map::MapAccess map_access);
   ~LoopClosing();
   LoopClosing(const LoopClosing&) = delete;
@@ -122,7 +123,10 @@ class LoopClosing {
 
   /// Before the first keyframe. Throws std::invalid_argument for bad values.
   void configure(const LoopSettings& settings);
-  /// A keyframe local mapping has processed (call without the map mutex held).
+  /// A keyframe local mapping has processed. Deterministic mode: detection, correction and
+  /// global BA run now, on the caller's thread (nothing is locked in that mode). Threaded mode:
+  /// the keyframe is queued for the loop thread, which waits for the map mutex itself, so a
+  /// caller holding it only delays that work.
   void submit(map::Id keyframe);
   /// Wait for the queue and a running global BA; rethrows an error of the loop thread.
   void finish();
@@ -147,7 +151,6 @@ class LoopClosing {
   void count_rejected(RejectStage stage, int bow, int ransac, int inliers);
   void run_global_ba(std::size_t event_index);
   void stop_global_ba();
-  void worker();
 
   slam::SlamSettings settings_;
   LoopSettings loop_settings_;
@@ -158,17 +161,16 @@ class LoopClosing {
   /// Loop edges of every closed loop (kept for later pose graphs).
   std::vector<std::pair<map::Id, map::Id>> loop_edges_;
 
+  /// Guards events_, stats_ and global_ba_error_, which other threads read.
   mutable std::mutex state_mutex_;
-  std::condition_variable state_changed_;
-  std::deque<map::Id> queue_;
-  bool busy_ = false;
-  bool stop_ = false;
-  std::string error_;
   std::vector<LoopEvent> events_;
   LoopStats stats_;
+  /// The first failure of a global-BA thread.
+  std::string global_ba_error_;
   std::atomic<bool> abort_global_ba_{false};
   std::thread global_ba_thread_;
-  std::thread worker_;
+  /// Threaded mode: the loop thread and its keyframes.
+  std::optional<slam::WorkQueue<map::Id>> queue_;
 };
 
 }  // namespace rdh::loop

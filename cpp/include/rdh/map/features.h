@@ -4,6 +4,7 @@
 // radius searches. Shared by frames and keyframes.
 #pragma once
 
+#include "rdh/optim/pinhole.h"
 #include "rdh/orb/types.h"
 
 #include <Eigen/Core>
@@ -15,12 +16,8 @@
 
 namespace rdh::map {
 
-/// Camera and depth settings the features depend on.
-struct FeatureCamera {
-  double fx = 0.0;
-  double fy = 0.0;
-  double cx = 0.0;
-  double cy = 0.0;
+/// The pinhole with what the features also depend on: the image size and the depth range.
+struct FeatureCamera : optim::Pinhole {
   int width = 0;
   int height = 0;
   /// Virtual stereo baseline x fx (pixels x metres).

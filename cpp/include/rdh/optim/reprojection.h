@@ -10,6 +10,8 @@
 // evaluation (Ceres then rejects the step).
 #pragma once
 
+#include "rdh/optim/pinhole.h"
+
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
@@ -19,14 +21,6 @@ namespace rdh::optim {
 
 /// Depth below which a point counts as behind the camera, metres.
 constexpr double kMinDepth = 1e-6;
-
-/// Pinhole intrinsics, pixels.
-struct Pinhole {
-  double fx = 0.0;
-  double fy = 0.0;
-  double cx = 0.0;
-  double cy = 0.0;
-};
 
 /// p_c = R(aa) p_w + t for a pose block [aa, t].
 template <typename T>

@@ -8,6 +8,14 @@
 
 namespace rdh::slam {
 
+/// How the stages share the caller's thread and the map (see rdh/slam/system.h).
+enum class RunMode {
+  /// Every stage on the caller's thread in a fixed order, nothing locked: a run is repeatable.
+  Deterministic,
+  /// Local mapping and loop closing on their own threads, the map behind one mutex.
+  Threaded,
+};
+
 /// Everything the core needs to know.
 struct SlamSettings {
   /// The (undistorted) SLAM camera, virtual baseline and accepted depth range.
@@ -43,6 +51,8 @@ struct SlamSettings {
   /// made and counts as busy until then, as the threaded mode's does while it works; 0 = at
   /// once (it then never looks busy to the keyframe decision).
   int mapping_delay_frames = 0;
+
+  RunMode run_mode() const { return deterministic ? RunMode::Deterministic : RunMode::Threaded; }
 };
 
 /// Throws std::invalid_argument naming the first bad value.

@@ -16,19 +16,19 @@
 #include "rdh/map/map.h"
 #include "rdh/mapping/local_mapping.h"
 #include "rdh/slam/settings.h"
+#include "rdh/slam/work_queue.h"
 #include "rdh/tracking/tracker.h"
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
 #include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
-#include <thread>
 #include <utility>
 #include <vector>
 
@@ -122,7 +122,7 @@ class System {
     double cpu_ms = 0.0;
   };
 
-  void enqueue(map::Id keyframe);
+  bool threaded() const { return settings_.run_mode() == RunMode::Threaded; }
   /// Deterministic mode: local mapping and loop detection of one keyframe, now.
   void process_now(map::Id keyframe);
   void schedule(map::Id keyframe);
@@ -130,13 +130,10 @@ class System {
   bool mapping_due(long frame) const;
   /// Processes the scheduled keyframes due by `frame` (all of them with `frame` < 0).
   MappingTime process_due(long frame);
-  void mapping_loop();
-  void rethrow_mapping_error();
-  /// The map mutex in the threaded mode, no locking in the deterministic one.
-  map::MapAccess map_access() {
-    return settings_.deterministic ? map::MapAccess::synchronous()
-                                   : map::MapAccess::shared(map_mutex_);
-  }
+  /// Threaded mode: local mapping and loop submission of one keyframe, on the mapping thread.
+  void map_keyframe(map::Id keyframe);
+  /// The map mutex, locked by the stages in the threaded mode only.
+  map::MapAccess map_access() { return map::MapAccess(map_mutex_, settings_.run_mode()); }
 
   SlamSettings settings_;
   map::Map map_;
@@ -144,16 +141,14 @@ class System {
   mutable std::mutex map_mutex_;
   tracking::Tracker tracker_;
   loop::LoopClosing loop_;
-  std::mutex queue_mutex_;
-  std::condition_variable queue_changed_;
-  std::deque<map::Id> queue_;
-  bool busy_ = false;
+  /// Raised by a keyframe pushed while local mapping works: its bundle adjustment stops early.
   std::atomic<bool> abort_ba_{false};
+  /// Deterministic mode: the keyframes waiting for their frame.
   std::deque<ScheduledKeyframe> scheduled_;
   long frames_tracked_ = 0;
-  bool stop_ = false;
-  std::string mapping_error_;
-  std::thread worker_;
+  /// Threaded mode: the local-mapping thread and its keyframes. Last, so its thread stops
+  /// before the members it uses go.
+  std::optional<WorkQueue<map::Id>> mapping_queue_;
 };
 
 }  // namespace rdh::slam

@@ -107,8 +107,7 @@ class Tracker {
   /// In the threaded mode `map_access` guards the map against the local-mapping thread:
   /// tracking holds it from matching to the keyframe decision, not during extraction.
   Tracker(const slam::SlamSettings& settings, map::Map& map,
-          std::function<void(map::Id)> on_keyframe,
-          map::MapAccess map_access = map::MapAccess::synchronous());
+          std::function<void(map::Id)> on_keyframe, map::MapAccess map_access);
 
   /// Track one frame: grey CV_8UC1, depth CV_32FC1 metres (0 = none), mask empty or CV_8UC1
   /// (non-zero = no features there).

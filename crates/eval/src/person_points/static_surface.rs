@@ -3,11 +3,11 @@
 //! (`groundtruth.txt`) into the true world.
 
 use super::point_grid::cell_key;
-use crate::pipeline::undistort::Undistorter;
 use anyhow::{bail, ensure, Context, Result};
 use nalgebra::Point3;
 use rdh_core::sequence::{read_depth_png, read_gray_png};
 use rdh_core::tum::read_tum;
+use rdh_core::undistort::Undistorter;
 use rdh_core::Rig;
 use std::collections::HashSet;
 use std::path::Path;

@@ -1,4 +1,5 @@
-//! Ghosts of people in a dense map, measured against a synthetic sequence's ground truth.
+//! Points that people left in a dense map, measured against a synthetic sequence's ground
+//! truth.
 //!
 //! A map point (in the true world, see [`truth_frame`]) is **near a body** when it is within
 //! 5 cm of a true body ([`bodies`], from `people.jsonl`) at any frame, and a **ghost** when it
@@ -7,7 +8,7 @@
 //! walker's feet or a wall beside them is near a body but not a ghost. Shares are of all the
 //! map's points.
 //!
-//! Only synthetic sequences have this ground truth; [`GhostReference::read`] fails with the
+//! Only synthetic sequences have this ground truth; [`PersonPointReference::read`] fails with the
 //! missing file named for any other sequence.
 
 pub mod bodies;
@@ -30,9 +31,9 @@ pub const OFF_SURFACE: f64 = 0.03;
 /// Pixel step of the static surface: every 2nd pixel and row of every frame.
 pub const SURFACE_STEP: usize = 2;
 
-/// Ghost shares of one map.
+/// Shares of one map's points near people and left by them.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct GhostShares {
+pub struct PersonPointShares {
     /// Points of the map.
     pub points: usize,
     /// Share of them within [`NEAR_BODY`] of a body at any frame (0 for an empty map).
@@ -41,14 +42,14 @@ pub struct GhostShares {
     pub ghosts: f64,
 }
 
-/// What ghosts are measured against: the true bodies and the true static surface.
+/// What the shares are measured against: the true bodies and the true static surface.
 #[derive(Clone, Debug)]
-pub struct GhostReference {
+pub struct PersonPointReference {
     bodies: Bodies,
     surface: PointGrid,
 }
 
-impl GhostReference {
+impl PersonPointReference {
     /// The reference of the synthetic sequence `seq` (people.jsonl, calibration.yaml,
     /// groundtruth.txt, truth.txt with mask/ and depth_true/).
     pub fn read(seq: &Path) -> Result<Self> {
@@ -59,11 +60,11 @@ impl GhostReference {
 
     /// A reference from bodies (boxes grown by at least [`NEAR_BODY`]) and the static surface.
     pub fn new(bodies: Bodies, surface: PointGrid) -> Self {
-        GhostReference { bodies, surface }
+        PersonPointReference { bodies, surface }
     }
 
-    /// Ghost shares of `map`, points in the true world.
-    pub fn shares(&self, map: &[Point3<f64>]) -> GhostShares {
+    /// The shares of `map`, points in the true world.
+    pub fn shares(&self, map: &[Point3<f64>]) -> PersonPointShares {
         let near_body: Vec<&Point3<f64>> = map
             .iter()
             .filter(|p| self.bodies.near(p, NEAR_BODY))
@@ -73,7 +74,7 @@ impl GhostReference {
             .filter(|p| !self.surface.near(p, OFF_SURFACE))
             .count();
         let n = map.len().max(1) as f64;
-        GhostShares {
+        PersonPointShares {
             points: map.len(),
             near_body: near_body.len() as f64 / n,
             ghosts: ghosts as f64 / n,
@@ -103,7 +104,7 @@ mod tests {
             }],
         };
         let wall = (0..=145).map(|k| Point3::new(0.13, 0.0, f64::from(k) * 0.01));
-        let reference = GhostReference::new(
+        let reference = PersonPointReference::new(
             Bodies::new([head], NEAR_BODY),
             PointGrid::new(wall, OFF_SURFACE),
         );

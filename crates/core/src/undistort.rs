@@ -7,11 +7,11 @@
 //! masks by nearest neighbour (interpolating depth across an edge would invent surfaces). A
 //! camera without distortion is passed through untouched.
 
-use anyhow::{Context, Result};
+use crate::error::Result;
+use crate::{Image, PinholeCamera};
 use nalgebra::Point2;
 use opencv::core::{Mat, Scalar, BORDER_CONSTANT};
 use opencv::imgproc::{remap, INTER_LINEAR, INTER_NEAREST};
-use rdh_core::{Image, PinholeCamera};
 
 /// Remap tables of one camera.
 pub struct Undistorter {
@@ -81,8 +81,7 @@ impl Undistorter {
             interpolation,
             BORDER_CONSTANT,
             Scalar::all(0.0),
-        )
-        .context("cv::remap")?;
+        )?;
         Ok(Image::<T>::from_mat(&dst)?.data)
     }
 

@@ -1,7 +1,8 @@
-#include "rdh/ffi/mapping.h"
-
-#include "convert.h"
+// Local mapping's triangulation between two keyframes given as keypoints, descriptors, depth
+// and pose, in an otherwise empty map.
+#include "../convert.h"
 #include "rdh/ffi/guard.h"
+#include "rdh/ffi/test_hooks.h"
 #include "rdh/map/map.h"
 #include "rdh/map/se3.h"
 #include "rdh/mapping/triangulation.h"

@@ -5,10 +5,10 @@
 //! (Umeyama on the keyframe positions is degenerate on a short, nearly straight path: the
 //! rotation about the direction of travel is free).
 
+use crate::Alignment;
 use anyhow::{Context, Result};
 use nalgebra::Point3;
 use rdh_core::Trajectory;
-use rdh_eval::Alignment;
 
 /// SLAM world -> true world, from the first keyframe of `keyframes` and the pose of
 /// `groundtruth` at its timestamp (within 0.1 ms).
