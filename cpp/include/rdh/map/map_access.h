@@ -15,7 +15,6 @@ class MapAccess {
   /// lock() takes it.
   MapAccess(std::mutex& mutex, slam::RunMode mode) : mutex_(mutex), mode_(mode) {}
 
-  slam::RunMode mode() const { return mode_; }
   bool threaded() const { return mode_ == slam::RunMode::Threaded; }
 
   /// Holds the map until the lock goes out of scope (an empty lock in the deterministic mode).

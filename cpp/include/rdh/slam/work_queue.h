@@ -56,24 +56,14 @@ class WorkQueue {
     changed_.notify_all();
   }
 
-  /// Nothing queued and the worker not working.
-  bool idle() const {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return items_.empty() && !busy_;
-  }
-
-  /// Items waiting (not counting the one the worker has).
-  std::size_t size() const {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return items_.size();
-  }
-
+  /// Nothing waiting (the worker may still be working on an item).
   bool empty() const {
     std::lock_guard<std::mutex> lock(mutex_);
     return items_.empty();
   }
 
-  /// idle() and size() from one look, for a caller that weighs them together.
+  /// One look at the queue: idle = nothing waiting and the worker not working; waiting = items
+  /// not yet taken.
   struct State {
     bool idle = true;
     std::size_t waiting = 0;
@@ -83,7 +73,7 @@ class WorkQueue {
     return State{items_.empty() && !busy_, items_.size()};
   }
 
-  /// Blocks until idle(); not from the work function, which would wait for itself.
+  /// Blocks until the queue is idle; not from the work function, which would wait for itself.
   void wait_idle() {
     std::unique_lock<std::mutex> lock(mutex_);
     changed_.wait(lock, [this] { return items_.empty() && !busy_; });
