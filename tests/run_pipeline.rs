@@ -93,6 +93,26 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
     assert!(ma == mb, "two deterministic runs give different maps");
 }
 
+/// Where nobody walks the geometric check should cost little: the points outside the narrow
+/// thermal view that agree with the verified points' pose refine it (without them the pose rests
+/// on the thermal view's centre alone: 0.54 against 0.33 cm unmasked on this render; 0.42 with).
+#[test]
+fn static_preset_geometric_check_costs_at_most_a_third_more_ate_than_no_mask() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = rendered("static", FRAMES, &[]);
+    let (masked, nm, plain, np, _) = masked_and_plain_ate(&seq, dir.path());
+    println!(
+        "static: masked {:.2} cm ({nm} poses), unmasked {:.2} cm ({np} poses)",
+        masked * 100.0,
+        plain * 100.0
+    );
+    assert_eq!((nm, np), (FRAMES, FRAMES), "every frame tracked");
+    assert!(
+        masked <= 1.35 * plain,
+        "masked {masked} m against {plain} m unmasked"
+    );
+}
+
 /// Renders `preset` (100 frames) with `rig`, runs it with and without the thermal mask and
 /// asserts the walking criterion: every frame tracked, masked ATE ≤ 2.5 cm and at least
 /// 5x lower than without the mask.

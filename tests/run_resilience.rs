@@ -66,7 +66,15 @@ fn interrupt_work(
         .unwrap();
     let pid = child.id().to_string();
     let mut stderr = String::new();
-    let mut sent = false;
+    let kill = || {
+        // The shell's own kill: a minimal system may have no kill program.
+        let status = Command::new("sh")
+            .args(["-c", &format!("kill -{signal} {pid}")])
+            .status()
+            .unwrap();
+        assert!(status.success());
+    };
+    let mut sent = 0;
     for line in BufReader::new(child.stderr.take().unwrap()).lines() {
         let line = line.unwrap();
         stderr += &line;
@@ -75,22 +83,21 @@ fn interrupt_work(
             .strip_prefix(prefix.as_str())
             .and_then(|rest| rest.split('/').next())
             .and_then(|n| n.parse::<usize>().ok());
-        if !sent && done.is_some_and(|n| n >= after) {
-            for _ in 0..times {
-                // The shell's own kill: a minimal system may have no kill program.
-                let status = Command::new("sh")
-                    .args(["-c", &format!("kill -{signal} {pid}")])
-                    .status()
-                    .unwrap();
-                assert!(status.success());
-                // Close enough that a run still tracking its last frame has not yet reached its
-                // final steps, far enough apart that the two are not merged into one delivery.
-                std::thread::sleep(std::time::Duration::from_millis(15));
-            }
-            sent = true;
+        // Each further signal waits for the run to acknowledge the one before, so two are
+        // never merged into one delivery; the acknowledgement comes long before a run stopping
+        // after its frames in flight reaches its final steps.
+        let acknowledged = line.contains(&format!("rdhslam: SIG{signal}"));
+        let due = (sent == 0 && done.is_some_and(|n| n >= after)) || (sent > 0 && acknowledged);
+        if due && sent < times {
+            kill();
+            sent += 1;
         }
     }
-    assert!(sent, "the run ended before {after} frames: {stderr}");
+    assert!(sent > 0, "the run ended before {after} frames: {stderr}");
+    assert_eq!(
+        sent, times,
+        "the run ended before it took every signal: {stderr}"
+    );
     (child.wait().unwrap().code(), stderr)
 }
 

@@ -9,6 +9,8 @@ namespace {
 
 // Below this many verified matches the pose cannot rest on them alone.
 constexpr std::size_t kMinVerifiedMatches = 40;
+// 95 % quantile of the chi-square distribution with 6 degrees of freedom (a pose).
+constexpr double kPoseChangeChi2 = 12.592;
 
 }  // namespace
 
@@ -50,7 +52,8 @@ int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) 
   const auto n_unverified =
       static_cast<std::size_t>(std::count(is_unverified.begin(), is_unverified.end(), true));
   pose_from_unverified = n_unverified > 0 && obs.size() - n_unverified < kMinVerifiedMatches;
-  // Unverified matches are judged by the pose the others give, without steering it.
+  // Unverified matches are judged by the pose the others give; those that agree may then only
+  // refine it (refine_with_agreeing).
   std::vector<optim::PoseObservation> used;
   std::vector<std::size_t> used_index;
   std::vector<std::size_t> judged;
@@ -71,10 +74,60 @@ int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) 
   const auto r = optim::optimize_pose(used, camera, map::to_pose_vector(cam_from_world), ps);
   cam_from_world = map::from_pose_vector(r.cam_from_world);
   for (std::size_t k = 0; k < used_index.size(); ++k) outlier[used_index[k]] = !r.inliers[k];
-  for (std::size_t i : judged) {
-    outlier[i] = !features.reprojects(i, cam_from_world, map.point(points[i])->position);
+  std::vector<optim::PoseObservation> agreeing;
+  for (std::size_t k = 0; k < obs.size(); ++k) {
+    if (!is_unverified[k] || pose_from_unverified) continue;
+    outlier[index[k]] = !features.reprojects(index[k], cam_from_world, obs[k].point_in_world);
+    if (!outlier[index[k]]) agreeing.push_back(obs[k]);
   }
-  return r.n_inliers;
+  refine_with_agreeing(used, used_index, r, agreeing, camera);
+  return matched_verified_inliers(used_index);
+}
+
+void Frame::refine_with_agreeing(const std::vector<optim::PoseObservation>& verified,
+                                 const std::vector<std::size_t>& verified_index,
+                                 const optim::PoseOptimResult& verified_result,
+                                 const std::vector<optim::PoseObservation>& agreeing,
+                                 const map::FeatureCamera& camera) {
+  if (agreeing.empty()) return;
+  std::vector<optim::PoseObservation> inliers;
+  std::vector<std::size_t> inlier_index;
+  for (std::size_t k = 0; k < verified.size(); ++k) {
+    if (!verified_result.inliers[k]) continue;
+    inliers.push_back(verified[k]);
+    inlier_index.push_back(verified_index[k]);
+  }
+  if (inliers.size() < 3) return;
+  const std::size_t n_inliers = inliers.size();
+  inliers.insert(inliers.end(), agreeing.begin(), agreeing.end());
+  optim::PoseOptimSettings ps;
+  ps.bf = camera.bf;
+  const auto joint = optim::optimize_pose(inliers, camera, verified_result.cam_from_world, ps);
+  // The verified points' chi-square rise from their own optimum to the joint pose is, to first
+  // order, the pose change's Mahalanobis distance under their information: the agreeing points
+  // may settle what the verified ones leave loose, never pull the pose where they disagree.
+  double rise = 0.0;
+  double own = 0.0;
+  double dof = -6.0;
+  for (std::size_t k = 0; k < n_inliers; ++k) {
+    const double at_own =
+        optim::observation_chi2(inliers[k], camera, camera.bf, verified_result.cam_from_world);
+    rise += optim::observation_chi2(inliers[k], camera, camera.bf, joint.cam_from_world) - at_own;
+    own += at_own;
+    dof += inliers[k].stereo ? 3.0 : 2.0;
+  }
+  // The same rise in the verified points' own residual scale (sigma is the pixel noise bound,
+  // the keypoints' actual noise is often far below it).
+  const double variance_factor = dof > 0.0 ? own / dof : 1.0;
+  if (!(rise <= kPoseChangeChi2 * variance_factor)) return;
+  cam_from_world = map::from_pose_vector(joint.cam_from_world);
+  for (std::size_t k = 0; k < n_inliers; ++k) outlier[inlier_index[k]] = !joint.inliers[k];
+}
+
+int Frame::matched_verified_inliers(const std::vector<std::size_t>& verified_index) const {
+  int n = 0;
+  for (std::size_t i : verified_index) n += outlier[i] ? 0 : 1;
+  return n;
 }
 
 }  // namespace rdh::tracking

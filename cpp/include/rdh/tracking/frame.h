@@ -4,6 +4,7 @@
 
 #include "rdh/map/features.h"
 #include "rdh/map/map.h"
+#include "rdh/optim/pose_optimizer.h"
 
 #include <vector>
 
@@ -26,12 +27,26 @@ struct Frame {
   void clear_matches();
   /// Optimise `cam_from_world` against the matched points (Ceres, Huber, chi-square rounds):
   /// matches whose point has left the map are dropped, each other match's `outlier` flag is
-  /// set from the result. Matches of unverified points (map.h) do not enter the optimisation;
-  /// their flag says whether they reproject within the chi-square bound at the optimised pose.
+  /// set from the result. Matches of unverified points (map.h) do not enter this optimisation;
+  /// their flag says whether they reproject within the chi-square bound at the optimised pose,
+  /// and those that do then join the verified inliers in a second solve, whose pose is kept
+  /// only when the verified points can hardly tell it from their own (refine_with_agreeing).
+  /// Their flags stay those of the verified pose, so no point confirms itself.
   /// With fewer than kMinVerifiedMatches verified matches (a turn into a part of the scene the
-  /// thermal camera has not seen) the unverified ones are used too, as without the check.
-  /// Returns the inliers among the matches used (0, pose unchanged, with fewer than 3).
+  /// thermal camera has not seen) the unverified ones are used from the start, as without the
+  /// check. Returns the inliers among the matches used (0, pose unchanged, with fewer than 3).
   int optimise_pose(const map::Map& map, const map::FeatureCamera& camera);
+
+ private:
+  /// Keep the pose of the verified inliers and the agreeing unverified matches together when the
+  /// verified inliers' chi-square rises from their own optimum by no more than a pose's 95 %
+  /// bound (6 degrees of freedom), measured in their own residual scale.
+  void refine_with_agreeing(const std::vector<optim::PoseObservation>& verified,
+                            const std::vector<std::size_t>& verified_index,
+                            const optim::PoseOptimResult& verified_result,
+                            const std::vector<optim::PoseObservation>& agreeing,
+                            const map::FeatureCamera& camera);
+  int matched_verified_inliers(const std::vector<std::size_t>& verified_index) const;
 };
 
 }  // namespace rdh::tracking
