@@ -56,17 +56,17 @@ int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) 
   // refine it (refine_with_agreeing).
   std::vector<optim::PoseObservation> used;
   std::vector<std::size_t> used_index;
-  std::vector<std::size_t> judged;
+  std::vector<std::size_t> judged;  // positions in obs
   for (std::size_t k = 0; k < obs.size(); ++k) {
     if (is_unverified[k] && !pose_from_unverified) {
-      judged.push_back(index[k]);
+      judged.push_back(k);
     } else {
       used.push_back(obs[k]);
       used_index.push_back(index[k]);
     }
   }
   if (used.size() < 3) {
-    for (std::size_t i : judged) outlier[i] = true;
+    for (std::size_t k : judged) outlier[index[k]] = true;
     return 0;
   }
   optim::PoseOptimSettings ps;
@@ -75,13 +75,12 @@ int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) 
   cam_from_world = map::from_pose_vector(r.cam_from_world);
   for (std::size_t k = 0; k < used_index.size(); ++k) outlier[used_index[k]] = !r.inliers[k];
   std::vector<optim::PoseObservation> agreeing;
-  for (std::size_t k = 0; k < obs.size(); ++k) {
-    if (!is_unverified[k] || pose_from_unverified) continue;
+  for (std::size_t k : judged) {
     outlier[index[k]] = !features.reprojects(index[k], cam_from_world, obs[k].point_in_world);
     if (!outlier[index[k]]) agreeing.push_back(obs[k]);
   }
   refine_with_agreeing(used, used_index, r, agreeing, camera);
-  return matched_verified_inliers(used_index);
+  return inliers_among(used_index);
 }
 
 void Frame::refine_with_agreeing(const std::vector<optim::PoseObservation>& verified,
@@ -124,9 +123,9 @@ void Frame::refine_with_agreeing(const std::vector<optim::PoseObservation>& veri
   for (std::size_t k = 0; k < n_inliers; ++k) outlier[inlier_index[k]] = !joint.inliers[k];
 }
 
-int Frame::matched_verified_inliers(const std::vector<std::size_t>& verified_index) const {
+int Frame::inliers_among(const std::vector<std::size_t>& matches) const {
   int n = 0;
-  for (std::size_t i : verified_index) n += outlier[i] ? 0 : 1;
+  for (std::size_t i : matches) n += outlier[i] ? 0 : 1;
   return n;
 }
 

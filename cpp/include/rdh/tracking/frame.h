@@ -46,7 +46,8 @@ struct Frame {
                             const optim::PoseOptimResult& verified_result,
                             const std::vector<optim::PoseObservation>& agreeing,
                             const map::FeatureCamera& camera);
-  int matched_verified_inliers(const std::vector<std::size_t>& verified_index) const;
+  /// Matches among `matches` (keypoint indices) not flagged outliers.
+  int inliers_among(const std::vector<std::size_t>& matches) const;
 };
 
 }  // namespace rdh::tracking
