@@ -19,8 +19,9 @@ Depth.max: 8.000000
 # Depth-backed keypoints the first keyframe needs.
 Tracking.minInitPoints: 500
 # A lost tracker tries relocalisation for this many frames, then starts a new map (chained to
-# the last pose by the motion model; loop closing merges it with the old one); 0 = never.
-Tracking.relocalisationFrames: 0
+# the last pose by the motion model; it joins the old one when a frame relocalises there while it
+# is young, else when loop closing finds a place both have seen); 0 = never.
+Tracking.relocalisationFrames: 1
 # Reference-keyframe matching: ratio test, and the paper's 2x-minimum-distance rejection (0/1).
 Tracking.bruteForceRatio: 0.750000
 Tracking.minDistanceRejection: 0

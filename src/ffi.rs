@@ -330,6 +330,9 @@ mod bridge {
         /// Lost for longer than relocalisation tries: this frame started a new map, its pose
         /// the motion model's across the gap.
         NewMap,
+        /// Tracked in a map started after a lost stretch and relocalised in an older map: the
+        /// newer map moved into the older one's world, and the two are one.
+        RejoinedMap,
     }
 
     /// Values of the feature mask `track` reads (C++ `rdh::tracking::MaskValue`).
@@ -893,6 +896,11 @@ mod bridge {
         global_ba_done: bool,
         /// The loop joined two maps (a new one the tracker started after a lost stretch).
         merged_maps: bool,
+        /// The poses chained across the lost stretches it closed proved nearly right, and
+        /// the gap edges bent with the graph.
+        gap_trusted: bool,
+        /// Maps joined to the oldest one the loop touched (0 within one map).
+        maps_joined: i32,
         /// Correction and pose graph, ms.
         ms_correction: f64,
         /// Global BA, ms.

@@ -13,6 +13,8 @@
 mod common;
 
 use common::{ate, rdhslam_concurrently, rendered, run_json};
+use rdhslam::pipeline::settings::RunSettings;
+use std::path::Path;
 
 /// Frames of the rendered walk (30 fps).
 const FRAMES: usize = 600;
@@ -103,17 +105,7 @@ fn loop_preset_loop_is_closed_within_4_5_cm_and_1_5x_lower_than_without_loop_clo
 fn a_person_filling_the_view_loses_no_frame_and_the_loop_still_closes() {
     let dir = tempfile::tempdir().unwrap();
     let seq = rendered("loop", FRAMES, &["--scale", SCALE, "--seed", "3"]);
-    let s = seq.to_str().unwrap();
-    let (masked, unmasked) = (dir.path().join("masked"), dir.path().join("unmasked"));
-    let common = ["--deterministic", "--no-map", "-q"];
-    rdhslam_concurrently(&[
-        &[&["run", s, masked.to_str().unwrap()][..], &common].concat(),
-        &[
-            &["run", s, unmasked.to_str().unwrap(), "--no-thermal-mask"][..],
-            &common,
-        ]
-        .concat(),
-    ]);
+    let (masked, unmasked) = run_masked_and_unmasked(&seq, dir.path(), &[]);
     let j = run_json(&masked);
     let (a, na) = ate(&seq, &masked);
     let (b, nb) = ate(&seq, &unmasked);
@@ -136,4 +128,102 @@ fn a_person_filling_the_view_loses_no_frame_and_the_loop_still_closes() {
         a * 100.0,
         b * 100.0
     );
+}
+
+/// Seed 202 of the same walk: at frames 130-147 a person fills up to half of the view and the
+/// mask leaves 26-340 keypoints, too few to track (lost from frame 136). With
+/// `Tracking.relocalisationFrames: 1` the tracker does not wait for relocalisation while the rest
+/// of the walk goes by: the first frame that could start a map and fails to relocalise starts one
+/// (chained to the last pose across the gap), and when the walk returns to its start loop closing
+/// joins the two maps. The correction the loop finds is
+/// small against the path, so the chained gap is trusted and bends with the rest of the graph,
+/// and the ATE over every tracked frame stays within the loop test's bound (measured 3.39 cm
+/// over 587 frames, the unmasked run 2.42 cm over 600: 1.4x). Moving the new map rigidly onto
+/// the old one instead (the gap not trusted) leaves the loop's drift in the gap: 11.2 cm.
+/// Waiting for relocalisation tracked 279 frames.
+#[test]
+#[ignore = "renders 600 frames of the loop preset with another seed (270 CPU-s) and runs them twice: ~4 min"]
+fn a_person_filling_the_view_costs_only_those_frames_and_the_new_map_is_merged() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = rendered("loop", FRAMES, &["--scale", SCALE, "--seed", "202"]);
+    let settings = RunSettings {
+        relocalisation_frames: 1,
+        ..RunSettings::default()
+    };
+    let settings_file = dir.path().join("settings.yaml");
+    std::fs::write(&settings_file, settings.to_yaml()).unwrap();
+    let (masked, unmasked) = run_masked_and_unmasked(
+        &seq,
+        dir.path(),
+        &["--settings", settings_file.to_str().unwrap()],
+    );
+    let j = run_json(&masked);
+    let (a, na) = ate(&seq, &masked);
+    let (b, nb) = ate(&seq, &unmasked);
+    println!(
+        "loop preset seed 202: ATE {:.2} cm masked ({na} poses), {:.2} cm unmasked ({nb} poses); \
+         maps {}; loops {}",
+        a * 100.0,
+        b * 100.0,
+        j["maps"],
+        j["loop_closing"]["loops"]
+    );
+    let frames = j["per_frame"].as_array().unwrap();
+    let min_init = u64::try_from(settings.min_init_points).unwrap();
+    // A lost frame is one that shows too little to start a map, or the one relocalisation try
+    // before a new map (Tracking.relocalisationFrames: 1).
+    let lost: Vec<usize> = (0..frames.len())
+        .filter(|&i| frames[i]["slam"]["state"] != "Ok")
+        .collect();
+    let lost_with_view: Vec<usize> = lost
+        .iter()
+        .copied()
+        .filter(|&i| frames[i]["slam"]["n_with_depth"].as_u64().unwrap() >= min_init)
+        .collect();
+    let new_maps = j["maps"]["new_map_frames"].as_array().unwrap();
+    assert!(
+        lost_with_view.len() <= new_maps.len(),
+        "frames lost though they could start a map: {lost_with_view:?} (new maps {new_maps:?})"
+    );
+    assert!(
+        lost.iter().all(|&i| i < 160),
+        "lost frames {lost:?}: from frame 160 on nobody fills the view"
+    );
+    assert_eq!(new_maps.len(), 1, "one new map after the person");
+    assert_eq!(j["maps"]["maps_at_end"], 1, "the new map was merged");
+    let loops = j["loop_closing"]["loops"].as_array().unwrap();
+    assert!(
+        loops
+            .iter()
+            .any(|l| l["merged_maps"] == true && l["gap_trusted"] == true),
+        "no loop joined the maps trusting the chained gap"
+    );
+    assert_eq!(na, FRAMES - lost.len());
+    assert!(
+        a <= 0.045 && a <= 1.6 * b,
+        "ATE {:.2} cm masked ({na} poses) against {:.2} cm unmasked ({nb} poses)",
+        a * 100.0,
+        b * 100.0
+    );
+}
+
+/// Deterministic runs of `seq` with the thermal mask and without, at once, into `dir`/masked and
+/// `dir`/unmasked.
+fn run_masked_and_unmasked(
+    seq: &Path,
+    dir: &Path,
+    extra: &[&str],
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let s = seq.to_str().unwrap();
+    let (masked, unmasked) = (dir.join("masked"), dir.join("unmasked"));
+    let common = [&["--deterministic", "--no-map", "-q"][..], extra].concat();
+    rdhslam_concurrently(&[
+        &[&["run", s, masked.to_str().unwrap()][..], &common].concat(),
+        &[
+            &["run", s, unmasked.to_str().unwrap(), "--no-thermal-mask"][..],
+            &common,
+        ]
+        .concat(),
+    ]);
+    (masked, unmasked)
 }

@@ -233,7 +233,7 @@ pub fn write_outputs(
 }
 
 /// The maps of a run: the first, one per frame that started a new map after a lost stretch,
-/// less one per loop that merged two.
+/// less those each loop joined to another.
 struct MapCounts {
     new_map_frames: Vec<usize>,
     merges: usize,
@@ -247,7 +247,14 @@ impl MapCounts {
                 .filter(|f| f.slam.method == TrackingMethod::NewMap)
                 .map(|f| f.index)
                 .collect(),
-            merges: loops.iter().filter(|l| l.merged_maps).count(),
+            merges: loops
+                .iter()
+                .map(|l| usize::try_from(l.maps_joined).unwrap_or(0))
+                .sum::<usize>()
+                + frames
+                    .iter()
+                    .filter(|f| f.slam.method == TrackingMethod::RejoinedMap)
+                    .count(),
         }
     }
 
@@ -262,6 +269,11 @@ fn maps_json(frames: &[FrameRecord], loops: &[LoopEvent]) -> Value {
     json!({
         "new_map_frames": m.new_map_frames,
         "merges": m.merges,
+        "rejoin_frames": frames
+            .iter()
+            .filter(|f| f.slam.method == TrackingMethod::RejoinedMap)
+            .map(|f| f.index)
+            .collect::<Vec<_>>(),
         "merge_frames": loops
             .iter()
             .filter(|l| l.merged_maps)

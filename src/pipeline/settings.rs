@@ -271,7 +271,8 @@ impl RunSettings {
              # Depth-backed keypoints the first keyframe needs.\n\
              Tracking.minInitPoints: {}\n\
              # A lost tracker tries relocalisation for this many frames, then starts a new map (chained to\n\
-             # the last pose by the motion model; loop closing merges it with the old one); 0 = never.\n\
+             # the last pose by the motion model; it joins the old one when a frame relocalises there while it\n\
+             # is young, else when loop closing finds a place both have seen); 0 = never.\n\
              Tracking.relocalisationFrames: {}\n\
              # Reference-keyframe matching: ratio test, and the paper's 2x-minimum-distance rejection (0/1).\n\
              Tracking.bruteForceRatio: {:.6}\n\

@@ -52,8 +52,9 @@ pub struct SlamSettings {
     pub min_init_points: i32,
     /// A lost tracker tries relocalisation for this many frames; then the next frame with
     /// `min_init_points` depth-backed keypoints starts a new map, chained to the last tracked
-    /// pose by the motion model, which loop closing merges with the old map when it recognises
-    /// a place (0 = relocalise only).
+    /// pose by the motion model. While it is young the new map moves into the old one as soon
+    /// as a frame relocalises there; later loop closing merges them when it recognises a place
+    /// (0 = relocalise only).
     pub relocalisation_frames: i32,
     /// A keyframe is due after at most this many frames (ORB-SLAM2: `Camera.fps`).
     pub max_frames_between_keyframes: i32,
@@ -104,7 +105,7 @@ impl SlamSettings {
             close_depth: DEFAULT_TH_DEPTH * baseline,
             orb: OrbSettings::default(),
             min_init_points: 500,
-            relocalisation_frames: 0,
+            relocalisation_frames: 1,
             max_frames_between_keyframes: 30,
             min_frames_between_keyframes: 0,
             brute_force_ratio: 0.75,
@@ -151,6 +152,7 @@ impl TrackingMethod {
             TrackingMethod::Initialisation => "Initialisation",
             TrackingMethod::Relocalisation => "Relocalisation",
             TrackingMethod::NewMap => "NewMap",
+            TrackingMethod::RejoinedMap => "RejoinedMap",
             _ => return None,
         })
     }

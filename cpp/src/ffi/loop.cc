@@ -44,6 +44,8 @@ rust::Vec<LoopEventInfo> loop_events(const SlamSystem& system) {
     i.graph_edges = e.graph_edges;
     i.global_ba_done = e.global_ba_done;
     i.merged_maps = e.merged_maps;
+    i.gap_trusted = e.gap_trusted;
+    i.maps_joined = e.maps_joined;
     i.ms_correction = e.ms_correction;
     i.ms_global_ba = e.ms_global_ba;
     out.push_back(i);

@@ -145,9 +145,11 @@ void LoopClosing::process(map::Id keyframe) {
 void LoopClosing::run_global_ba(std::size_t event_index) {
   const auto t0 = std::chrono::steady_clock::now();
   GlobalBaProblem problem;
+  std::uint64_t epoch = 0;
   {
     std::unique_lock<std::mutex> map_lock = map_access_.lock();
     problem = gather_global_ba(map_);
+    epoch = map_.pose_epoch();
   }
   if (problem.observations.empty()) return;
   optim::BaResult result;
@@ -161,8 +163,9 @@ void LoopClosing::run_global_ba(std::size_t event_index) {
   if (abort_global_ba_) return;
   {
     std::unique_lock<std::mutex> map_lock = map_access_.lock();
-    // A new loop may have been found while this thread waited for the map.
-    if (abort_global_ba_) return;
+    // A new loop may have been found while this thread waited for the map, or the tracker moved
+    // a map into another meanwhile: the solve started from poses that are no longer the map's.
+    if (abort_global_ba_ || map_.pose_epoch() != epoch) return;
     apply_global_ba(map_, problem, result);
   }
   std::lock_guard<std::mutex> lock(state_mutex_);

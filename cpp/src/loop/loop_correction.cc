@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <set>
 #include <vector>
 
@@ -23,6 +24,40 @@ constexpr int kEssentialCovisibility = 100;
 /// model's guess): against the unit weight of the edges on either side, the loop's correction
 /// goes into the gap and the maps on both sides keep their shape.
 constexpr double kGapEdgeWeight = 0.01;
+/// A gap's chained pose is trusted only when the loop shows it was nearly right: the correction
+/// at the loop is at most this share of the camera path since the loop keyframe, and at most
+/// this angle. A chain across a jump (a kidnapped camera) is metres and tens of degrees off.
+constexpr double kTrustedCorrectionPerPath = 0.05;
+constexpr double kTrustedCorrectionDeg = 15.0;
+/// A trusted chain weighs as much as this many frames of tracking against the frames it guessed:
+/// the motion model's error grows with the frames it extrapolates.
+constexpr double kTrustedChainFrames = 3.0;
+
+/// Length of the camera path from `from` to `to` through the keyframes made between them, at the
+/// poses before the loop's correction.
+double path_length(const map::Map& map, map::Id from, map::Id to,
+                   const std::map<map::Id, map::Isometry>& uncorrected) {
+  double length = 0.0;
+  std::optional<Eigen::Vector3d> previous;
+  for (auto it = map.keyframes().lower_bound(std::min(from, to));
+       it != map.keyframes().end() && it->first <= std::max(from, to); ++it) {
+    if (it->second.bad) continue;
+    const auto u = uncorrected.find(it->first);
+    const map::Isometry& pose = u == uncorrected.end() ? it->second.cam_from_world : u->second;
+    const Eigen::Vector3d centre = pose.inverse().translation();
+    if (previous) length += (centre - *previous).norm();
+    previous = centre;
+  }
+  return length;
+}
+
+/// Weight of the spanning-tree edge from `kf` to its parent across a lost stretch.
+double gap_edge_weight(const map::Map& map, const map::KeyFrame& kf, bool trusted) {
+  const map::KeyFrame* parent = map.keyframe(kf.parent);
+  if (!trusted || parent == nullptr) return kGapEdgeWeight;
+  const double frames = static_cast<double>(std::max(1L, kf.frame_index - parent->frame_index));
+  return std::clamp(kTrustedChainFrames / frames, kGapEdgeWeight, 1.0);
+}
 
 }  // namespace
 
@@ -109,16 +144,38 @@ void LoopClosing::correct_loop(map::Id keyframe, const LoopMatch& match, LoopEve
   }
   loop_connections[keyframe].insert(match.loop_keyframe);
   loop_edges_.emplace_back(keyframe, match.loop_keyframe);
-  optimise_essential_graph(match.loop_keyframe, uncorrected, loop_connections, event);
-  if (own_map != loop_map) merge_maps(std::min(own_map, loop_map), std::max(own_map, loop_map));
+  const bool trust_gaps =
+      own_map != loop_map &&
+      event.correction_m <= kTrustedCorrectionPerPath *
+                                path_length(map_, match.loop_keyframe, keyframe, uncorrected) &&
+      event.correction_deg <= kTrustedCorrectionDeg;
+  event.gap_trusted = trust_gaps;
+  optimise_essential_graph(keyframe, match.loop_keyframe, uncorrected, loop_connections, trust_gaps,
+                           event);
+  if (own_map != loop_map) {
+    // A trusted loop has placed every map it walked through, not only the two it joins.
+    std::set<long> joined = {own_map, loop_map};
+    if (trust_gaps) {
+      for (auto it = map_.keyframes().upper_bound(std::min(keyframe, match.loop_keyframe));
+           it != map_.keyframes().end() && it->first < std::max(keyframe, match.loop_keyframe);
+           ++it) {
+        if (!it->second.bad) joined.insert(it->second.map_id);
+      }
+    }
+    for (long m : joined) {
+      if (m != *joined.begin()) merge_maps(*joined.begin(), m);
+    }
+    event.maps_joined = static_cast<int>(joined.size()) - 1;
+  }
   event.merged_maps = own_map != loop_map;
   event.ms_correction =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
 void LoopClosing::optimise_essential_graph(
-    map::Id loop_keyframe, const std::map<map::Id, map::Isometry>& uncorrected,
-    const std::map<map::Id, std::set<map::Id>>& loop_connections, LoopEvent& event) {
+    map::Id current, map::Id loop_keyframe, const std::map<map::Id, map::Isometry>& uncorrected,
+    const std::map<map::Id, std::set<map::Id>>& loop_connections, bool trust_gaps,
+    LoopEvent& event) {
   std::vector<map::Id> ids;
   std::map<map::Id, std::size_t> index;
   std::vector<map::Isometry> poses;
@@ -156,7 +213,11 @@ void LoopClosing::optimise_essential_graph(
   for (const auto& [a, b] : loop_edges_) add(a, b, false, 1.0);
   for (map::Id id : ids) {
     const map::KeyFrame* kf = map_.keyframe(id);
-    add(id, kf->parent, false, kf->bridges_gap ? kGapEdgeWeight : 1.0);
+    // Only the gaps this loop walked across are judged by it.
+    const bool on_loop =
+        id > std::min(loop_keyframe, current) && id <= std::max(loop_keyframe, current);
+    add(id, kf->parent, false,
+        kf->bridges_gap ? gap_edge_weight(map_, *kf, trust_gaps && on_loop) : 1.0);
     for (const auto& [other, weight] : kf->connections) {
       if (weight >= kEssentialCovisibility) add(id, other, false, 1.0);
     }

@@ -267,6 +267,27 @@ std::vector<Id> Map::best_covisibles(Id keyframe, std::size_t n) const {
   return out;
 }
 
+void Map::move_map(long from, long into, const Isometry& into_from_from) {
+  const Isometry from_from_into = into_from_from.inverse();
+  std::set<Id> moved;
+  for (auto& [id, kf] : keyframes_) {
+    if (kf.map_id != from) continue;
+    moved.insert(id);
+    kf.map_id = into;
+    kf.cam_from_world = kf.cam_from_world * from_from_into;
+    kf.bridges_gap = false;
+    kf.anchors_map = false;
+  }
+  // The tracker's local map stays inside one map, so a point seen from a moved keyframe is seen
+  // only from moved ones.
+  for (auto& [id, mp] : points_) {
+    const bool in_from = std::any_of(mp.observations.begin(), mp.observations.end(),
+                                     [&](const auto& o) { return moved.count(o.first) != 0; });
+    if (in_from) mp.position = into_from_from * mp.position;
+  }
+  bump_pose_epoch();
+}
+
 void Map::cull_keyframe(Id keyframe) {
   KeyFrame* kf = this->keyframe(keyframe);
   if (kf == nullptr || kf->bad || keyframe == keyframes_.begin()->first) return;

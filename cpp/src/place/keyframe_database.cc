@@ -28,10 +28,10 @@ void KeyframeDatabase::clear() {
 }
 
 std::vector<PlaceCandidate> KeyframeDatabase::relocalisation_candidates(
-    const BowVector& bow,
-    const std::function<std::vector<KeyframeId>(KeyframeId)>& covisibles) const {
+    const BowVector& bow, const std::function<std::vector<KeyframeId>(KeyframeId)>& covisibles,
+    const std::set<KeyframeId>& exclude) const {
   std::map<KeyframeId, double> scores;
-  for (KeyframeId kf : detail::keyframes_sharing_words(bow, inverted_, {})) {
+  for (KeyframeId kf : detail::keyframes_sharing_words(bow, inverted_, exclude)) {
     scores[kf] = l1_score(bow, bows_.at(kf));
   }
   return detail::group_by_covisibility(scores, covisibles);

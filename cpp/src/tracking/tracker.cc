@@ -209,6 +209,7 @@ bool Tracker::track_in_map(TrackStats& stats) {
         ok = track_local_map(stats);
       }
     }
+    if (ok) rejoin_older_map(stats);
     stats.ms_local_map = ms_since(t1);
     if (ok) check_unverified_points(stats);
   }
@@ -341,6 +342,7 @@ void Tracker::start_new_map(TrackStats& stats) {
       }
     }
   }
+  young_map_ = next_map_id_;
   make_map_keyframe(parent, next_map_id_++);
   has_velocity_ = false;
   recent_poses_.clear();

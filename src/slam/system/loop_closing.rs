@@ -77,6 +77,13 @@ pub struct LoopEvent {
     /// The loop joined two maps: the tracker had started a new one after a lost stretch
     /// ([`crate::slam::SlamSettings::relocalisation_frames`]), and from here the two are one.
     pub merged_maps: bool,
+    /// The loop's correction was at most 5 % of the camera path since the loop keyframe and at
+    /// most 15 degrees, so the poses chained across the lost stretches on its way were taken as
+    /// nearly right: their gap edges weighed 3 / (frames across the gap) instead of 0.01.
+    pub gap_trusted: bool,
+    /// Maps joined to the oldest one the loop touched: 1 for two maps, more when a trusted loop
+    /// walked through maps between them (0 within one map).
+    pub maps_joined: i32,
     /// Correction and pose graph, ms.
     pub ms_correction: f64,
     /// Global bundle adjustment, ms.
@@ -149,6 +156,8 @@ impl SlamSystem {
                 graph_edges: e.graph_edges,
                 global_ba_done: e.global_ba_done,
                 merged_maps: e.merged_maps,
+                gap_trusted: e.gap_trusted,
+                maps_joined: e.maps_joined,
                 ms_correction: e.ms_correction,
                 ms_global_ba: e.ms_global_ba,
             })

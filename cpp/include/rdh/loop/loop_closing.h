@@ -14,7 +14,10 @@
 //     edges of >= 100 shared points; rdh/loop/pose_graph.h), the loop keyframe fixed; every
 //     point follows its reference keyframe. A spanning-tree edge across a lost stretch (the
 //     tracker's new map, KeyFrame::bridges_gap) weighs little, so a loop between two maps
-//     moves the newer map onto the older rather than bending either; the two then are one;
+//     moves the newer map onto the older rather than bending either; the two then are one.
+//     When the loop's correction is small against the path walked since the loop keyframe,
+//     the chained gaps on that path were nearly right: they weigh by their length instead, the
+//     correction bends the whole graph, and every map the path crossed becomes one;
 //  5. global bundle adjustment of all keyframes and points (rdh/loop/global_ba.h), first
 //     keyframe (and each unmerged map's first) fixed; keyframes and points made while it ran
 //     follow their parent / reference keyframe's correction.
@@ -73,6 +76,11 @@ struct LoopEvent {
   bool global_ba_done = false;
   /// The loop joined two maps (the tracker had started a new one after a lost stretch).
   bool merged_maps = false;
+  /// The loop found the poses chained across the lost stretches nearly right, so the gap edges
+  /// bent with the rest of the graph instead of taking the whole correction.
+  bool gap_trusted = false;
+  /// Maps the loop joined to the oldest one it touched (0 within one map).
+  int maps_joined = 0;
   double ms_correction = 0.0;
   double ms_global_ba = 0.0;
 };
@@ -139,10 +147,10 @@ class LoopClosing {
   /// Steps 2 (src/loop/loop_transform.cc), 3 and 4 (src/loop/loop_correction.cc).
   bool compute_loop(map::Id keyframe, const std::vector<map::Id>& candidates, LoopMatch& match);
   void correct_loop(map::Id keyframe, const LoopMatch& match, LoopEvent& event);
-  void optimise_essential_graph(map::Id loop_keyframe,
+  void optimise_essential_graph(map::Id current, map::Id loop_keyframe,
                                 const std::map<map::Id, map::Isometry>& uncorrected,
                                 const std::map<map::Id, std::set<map::Id>>& loop_connections,
-                                LoopEvent& event);
+                                bool trust_gaps, LoopEvent& event);
   /// The loop joined two maps: the later one's keyframes take the earlier one's number.
   void merge_maps(long kept, long merged);
   /// Which stage of the geometric check rejected a candidate.

@@ -148,6 +148,10 @@ class Map {
   /// Mark a keyframe bad: drop its observations and edges, give its children new parents,
   /// freeze its pose relative to its parent.
   void cull_keyframe(Id keyframe);
+  /// Re-express map `from`'s keyframes and points in map `into`'s world (`into_from_from` maps
+  /// `from`'s world coordinates to `into`'s) and give them `into`'s number: its first keyframe
+  /// no longer anchors a map nor bridges a gap, since the two maps' relative pose is now known.
+  void move_map(long from, long into, const Isometry& into_from_from);
   /// T_c_w of a keyframe following frozen parents through culled ones.
   Isometry keyframe_pose(Id keyframe) const;
 

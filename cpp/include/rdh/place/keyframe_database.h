@@ -44,10 +44,11 @@ class KeyframeDatabase {
   std::size_t size() const { return bows_.size(); }
 
   /// Relocalisation candidates of `bow` (see the header comment); `covisibles(kf)` gives the
-  /// up to 10 best covisible keyframes of a keyframe.
+  /// up to 10 best covisible keyframes of a keyframe. The `exclude`d keyframes are not
+  /// candidates and do not raise the bar for the others.
   std::vector<PlaceCandidate> relocalisation_candidates(
-      const BowVector& bow,
-      const std::function<std::vector<KeyframeId>(KeyframeId)>& covisibles) const;
+      const BowVector& bow, const std::function<std::vector<KeyframeId>(KeyframeId)>& covisibles,
+      const std::set<KeyframeId>& exclude = {}) const;
 
   /// Loop candidates of keyframe `bow` (ORB-SLAM2's DetectLoopCandidates; our code in
   /// src/place/loop_candidates.cc): as the relocalisation query, but keyframes in `exclude`

@@ -16,8 +16,11 @@
 //    start a map, the next such frame starts a new map
 //    (ORB-SLAM3's atlas idea: RGB-D needs one frame): its keyframe's pose is the last tracked
 //    pose moved on by the motion model across the gap, its parent the last keyframe, so the
-//    trajectory has no hole beyond the lost frames, and loop closing merges the two maps when
-//    it recognises a place of the old one (rdh/loop/loop_closing.h).
+//    trajectory has no hole beyond the lost frames. While the new map has fewer than 10
+//    keyframes, each frame tracked in it is relocalised in the older maps too, and the first
+//    that succeeds moves the new map rigidly into the older one (rejoin_older_map); later, loop
+//    closing merges the two maps when it recognises a place of the old one
+//    (rdh/loop/loop_closing.h).
 // Pose optimisation is Ceres with Huber loss and chi-square rounds (rdh::optim::optimize_pose).
 // A frame is tracked with 30 local-map inliers among the points that carried the pose, or with
 // 10 of them when the unverified points that agree with the pose (geometric check) bring the
@@ -161,7 +164,13 @@ class Tracker {
   void start_new_map(TrackStats& stats);
   bool track_motion_model(TrackStats& stats);
   bool track_reference_keyframe(TrackStats& stats);
-  bool relocalise(TrackStats& stats);
+  /// Relocalise in the keyframes of every map but `skip_map` (-1: all maps).
+  bool relocalise(TrackStats& stats, long skip_map = -1);
+  /// After the frame was tracked in a map started after a lost stretch and not yet joined to an
+  /// older one: relocalise it in the older maps too. On success the newer map moves into the
+  /// older map's world (the relocalised pose against the tracked one gives the transform) and
+  /// the frame goes on in the older map's points. True when it did.
+  bool rejoin_older_map(TrackStats& stats);
   bool relocalise_against(map::Id candidate, const place::FeatureVector& frame_features,
                           TrackStats& stats);
   /// Fill a new keyframe's BoW vector and direct index (no-op without a vocabulary).
@@ -199,6 +208,9 @@ class Tracker {
   long last_tracked_index_ = -1;
   int failed_relocalisations_ = 0;
   long next_map_id_ = 1;
+  /// The map started after the last lost stretch while no older map has taken it in (-1 when
+  /// there is none).
+  long young_map_ = -1;
   map::Id reference_ = map::kNone;
   long last_keyframe_frame_ = 0;
   long next_index_ = 0;

@@ -17,6 +17,7 @@ enum class TrackingMethod : std::uint8_t {
   Initialisation,
   Relocalisation,
   NewMap,
+  RejoinedMap,
 };
 
 /// Values of the feature mask handed to the tracker, one per pixel: the person mask's values
