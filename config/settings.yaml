@@ -31,6 +31,11 @@ LocalMapping.keyframeCulling: 1
 # --deterministic: local mapping takes a keyframe this many frames after it was made and
 # counts as busy until then (as a mapping thread does while it works); 0 = at once.
 LocalMapping.deterministicDelay: 2
+# Local bundle adjustment bounds: keyframes that move (the new one and its strongest
+# covisible ones) and keyframes held fixed (those outside that see the most of its points);
+# 0 = no bound (ORB-SLAM2: every covisible keyframe, every observer held fixed).
+LocalMapping.windowKeyframes: 20
+LocalMapping.fixedKeyframes: 20
 # New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).
 LocalMapping.triangulation: 1
 # Pixels the thermal camera does not see: static (use them), exclude (no features) or

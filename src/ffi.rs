@@ -296,6 +296,10 @@ mod bridge {
         deterministic: bool,
         /// Repeatable mode: frames from a keyframe to its local mapping (busy meanwhile).
         mapping_delay_frames: i32,
+        /// Local BA: keyframes that move, at most (0 = all covisible).
+        ba_window_keyframes: i32,
+        /// Local BA: keyframes held fixed, at most (0 = all that observe the window's points).
+        ba_fixed_keyframes: i32,
     }
 
     /// Tracking state of a frame (C++ `rdh::tracking::TrackingState`).

@@ -233,34 +233,39 @@ pub fn write_outputs(
 }
 
 /// The maps of a run: the first, one per frame that started a new map after a lost stretch,
-/// less those each loop joined to another.
+/// less those each loop joined to another and those a frame moved into an older map.
 struct MapCounts {
     new_map_frames: Vec<usize>,
-    merges: usize,
+    rejoin_frames: Vec<usize>,
+    maps_joined_by_loops: usize,
 }
 
 impl MapCounts {
     fn of(frames: &[FrameRecord], loops: &[LoopEvent]) -> Self {
-        Self {
-            new_map_frames: frames
+        let frames_by = |method: TrackingMethod| -> Vec<usize> {
+            frames
                 .iter()
-                .filter(|f| f.slam.method == TrackingMethod::NewMap)
+                .filter(|f| f.slam.method == method)
                 .map(|f| f.index)
-                .collect(),
-            merges: loops
+                .collect()
+        };
+        Self {
+            new_map_frames: frames_by(TrackingMethod::NewMap),
+            rejoin_frames: frames_by(TrackingMethod::RejoinedMap),
+            maps_joined_by_loops: loops
                 .iter()
                 .map(|l| usize::try_from(l.maps_joined).unwrap_or(0))
-                .sum::<usize>()
-                + frames
-                    .iter()
-                    .filter(|f| f.slam.method == TrackingMethod::RejoinedMap)
-                    .count(),
+                .sum(),
         }
+    }
+
+    fn merges(&self) -> usize {
+        self.maps_joined_by_loops + self.rejoin_frames.len()
     }
 
     /// Maps at the end of the run.
     fn maps(&self) -> usize {
-        (1 + self.new_map_frames.len()).saturating_sub(self.merges)
+        (1 + self.new_map_frames.len()).saturating_sub(self.merges())
     }
 }
 
@@ -268,17 +273,13 @@ fn maps_json(frames: &[FrameRecord], loops: &[LoopEvent]) -> Value {
     let m = MapCounts::of(frames, loops);
     json!({
         "new_map_frames": m.new_map_frames,
-        "merges": m.merges,
-        "rejoin_frames": frames
-            .iter()
-            .filter(|f| f.slam.method == TrackingMethod::RejoinedMap)
-            .map(|f| f.index)
-            .collect::<Vec<_>>(),
+        "merges": m.merges(),
+        "maps_at_end": m.maps(),
+        "rejoin_frames": m.rejoin_frames,
         "merge_frames": loops
             .iter()
             .filter(|l| l.merged_maps)
             .map(|l| l.frame_index)
             .collect::<Vec<_>>(),
-        "maps_at_end": m.maps(),
     })
 }

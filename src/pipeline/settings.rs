@@ -93,6 +93,10 @@ pub struct RunSettings {
     /// `LocalMapping.deterministicDelay`: in the repeatable mode, frames from a keyframe to its
     /// local mapping ([`SlamSettings::mapping_delay_frames`]).
     pub mapping_delay_frames: i32,
+    /// `LocalMapping.windowKeyframes` ([`SlamSettings::ba_window_keyframes`]).
+    pub ba_window_keyframes: i32,
+    /// `LocalMapping.fixedKeyframes` ([`SlamSettings::ba_fixed_keyframes`]).
+    pub ba_fixed_keyframes: i32,
     /// `LocalMapping.triangulation`: new points from keypoints matched in neighbouring
     /// keyframes (those without a close depth).
     pub triangulation: bool,
@@ -139,6 +143,8 @@ impl Default for RunSettings {
             local_bundle_adjustment: core.local_bundle_adjustment,
             keyframe_culling: core.keyframe_culling,
             mapping_delay_frames: core.mapping_delay_frames,
+            ba_window_keyframes: core.ba_window_keyframes,
+            ba_fixed_keyframes: core.ba_fixed_keyframes,
             triangulation: core.triangulation,
             unknown: UnknownPolicy::GeometricCheck,
             depth_hole_fill: 0,
@@ -198,6 +204,8 @@ impl RunSettings {
             local_bundle_adjustment: r.flag("LocalMapping.bundleAdjustment")?,
             keyframe_culling: r.flag("LocalMapping.keyframeCulling")?,
             mapping_delay_frames: int("LocalMapping.deterministicDelay")?,
+            ba_window_keyframes: int("LocalMapping.windowKeyframes")?,
+            ba_fixed_keyframes: int("LocalMapping.fixedKeyframes")?,
             triangulation: r.flag("LocalMapping.triangulation")?,
             unknown,
             depth_hole_fill: {
@@ -241,6 +249,18 @@ impl RunSettings {
         if !(0..=1000).contains(&s.mapping_delay_frames) {
             return bad("LocalMapping.deterministicDelay", "must be 0..=1000 frames");
         }
+        if !(s.ba_window_keyframes == 0 || (2..=100_000).contains(&s.ba_window_keyframes)) {
+            return bad(
+                "LocalMapping.windowKeyframes",
+                "must be 0 (no bound) or 2..=100000 keyframes",
+            );
+        }
+        if !(0..=100_000).contains(&s.ba_fixed_keyframes) {
+            return bad(
+                "LocalMapping.fixedKeyframes",
+                "must be 0..=100000 keyframes (0 = no bound)",
+            );
+        }
         if !(s.min_depth > 0.0 && s.max_depth > s.min_depth) {
             return bad("Depth.max", "need 0 < Depth.min < Depth.max");
         }
@@ -283,6 +303,11 @@ impl RunSettings {
              # --deterministic: local mapping takes a keyframe this many frames after it was made and\n\
              # counts as busy until then (as a mapping thread does while it works); 0 = at once.\n\
              LocalMapping.deterministicDelay: {}\n\
+             # Local bundle adjustment bounds: keyframes that move (the new one and its strongest\n\
+             # covisible ones) and keyframes held fixed (those outside that see the most of its points);\n\
+             # 0 = no bound (ORB-SLAM2: every covisible keyframe, every observer held fixed).\n\
+             LocalMapping.windowKeyframes: {}\n\
+             LocalMapping.fixedKeyframes: {}\n\
              # New points from keypoints without a close depth, matched in neighbouring keyframes (0/1).\n\
              LocalMapping.triangulation: {}\n\
              # Pixels the thermal camera does not see: static (use them), exclude (no features) or\n\
@@ -317,6 +342,8 @@ impl RunSettings {
             b(self.local_bundle_adjustment),
             b(self.keyframe_culling),
             self.mapping_delay_frames,
+            self.ba_window_keyframes,
+            self.ba_fixed_keyframes,
             b(self.triangulation),
             unknown_policy_name(self.unknown),
             self.depth_hole_fill,
@@ -363,6 +390,8 @@ impl RunSettings {
         s.local_bundle_adjustment = self.local_bundle_adjustment;
         s.keyframe_culling = self.keyframe_culling;
         s.mapping_delay_frames = self.mapping_delay_frames;
+        s.ba_window_keyframes = self.ba_window_keyframes;
+        s.ba_fixed_keyframes = self.ba_fixed_keyframes;
         s.triangulation = self.triangulation;
         s.geometric_check = self.unknown == UnknownPolicy::GeometricCheck;
         s.deterministic = deterministic;

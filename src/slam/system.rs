@@ -81,6 +81,12 @@ pub struct SlamSettings {
     /// counts as busy to the keyframe decision until then, as the threaded mode's local mapping
     /// does while it works (which took 2–3 frames per keyframe there); 0 = at once.
     pub mapping_delay_frames: i32,
+    /// Local bundle adjustment: the new keyframe and at most this many keyframes in all move
+    /// (its strongest covisible ones); 0 = every covisible keyframe (ORB-SLAM2).
+    pub ba_window_keyframes: i32,
+    /// ... and at most this many of the keyframes outside the window that observe its points
+    /// are held fixed (those with the most such observations); 0 = all of them.
+    pub ba_fixed_keyframes: i32,
 }
 
 /// ORB-SLAM2's RGB-D virtual stereo baseline for a depth camera (Kinect-like), metres.
@@ -116,6 +122,8 @@ impl SlamSettings {
             geometric_check: false,
             deterministic: true,
             mapping_delay_frames: 2,
+            ba_window_keyframes: 20,
+            ba_fixed_keyframes: 20,
         }
     }
 }
@@ -483,5 +491,7 @@ pub(super) fn to_ffi_settings(settings: &SlamSettings) -> Result<ffi::SlamSettin
         geometric_check: settings.geometric_check,
         deterministic: settings.deterministic,
         mapping_delay_frames: settings.mapping_delay_frames,
+        ba_window_keyframes: settings.ba_window_keyframes,
+        ba_fixed_keyframes: settings.ba_fixed_keyframes,
     })
 }

@@ -45,6 +45,8 @@ inline rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
   out.geometric_check = s.geometric_check;
   out.deterministic = s.deterministic;
   out.mapping_delay_frames = s.mapping_delay_frames;
+  out.ba_window_keyframes = s.ba_window_keyframes;
+  out.ba_fixed_keyframes = s.ba_fixed_keyframes;
   return out;
 }
 

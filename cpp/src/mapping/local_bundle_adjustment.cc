@@ -2,10 +2,10 @@
 // structs to rdh::optim::bundle_adjust, writes the result back and drops outlier observations.
 //
 // The window is the new keyframe and its strongest covisible keyframes (at most
-// kMaxWindowKeyframes in all); the fixed keyframes are those outside it that observe its points,
-// the kMaxFixedKeyframes with the most such observations. Observations from keyframes in
-// neither set are left out of the problem (not out of the map). Without the caps a revisited
-// place makes every keyframe that ever saw it part of the window, and the cost of one
+// SlamSettings::ba_window_keyframes in all); the fixed keyframes are those outside it that
+// observe its points, the ba_fixed_keyframes with the most such observations. Observations from
+// keyframes in neither set are left out of the problem (not out of the map). Without the caps a
+// revisited place makes every keyframe that ever saw it part of the window, and the cost of one
 // adjustment grows with the map instead of with the view.
 //
 // In threaded mode the solve runs without the map lock (tracking goes on meanwhile) and stops
@@ -27,10 +27,9 @@
 namespace rdh::mapping {
 namespace {
 
-// No caps yet: a cap of 20 + 20 bounded the cost on revisits but moved the ATE of a compressed
-// synthetic run by +27 %, which needs measuring over the benchmark before it becomes the default.
-constexpr std::size_t kMaxWindowKeyframes = std::numeric_limits<std::size_t>::max();
-constexpr std::size_t kMaxFixedKeyframes = std::numeric_limits<std::size_t>::max();
+std::size_t bound(int setting) {
+  return setting > 0 ? static_cast<std::size_t>(setting) : std::numeric_limits<std::size_t>::max();
+}
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -42,7 +41,9 @@ LocalBaProblem LocalMapping::gather_local_ba(map::Id keyframe) const {
   LocalBaProblem p;
   const map::Id first = map_.keyframes().begin()->first;
   std::vector<map::Id> window = {keyframe};
-  for (map::Id id : map_.best_covisibles(keyframe, kMaxWindowKeyframes - 1)) window.push_back(id);
+  for (map::Id id : map_.best_covisibles(keyframe, bound(settings_.ba_window_keyframes) - 1)) {
+    window.push_back(id);
+  }
   std::map<map::Id, std::size_t> pose_index;
   for (map::Id id : window) {
     pose_index[id] = p.poses.size();
@@ -74,7 +75,9 @@ LocalBaProblem LocalMapping::gather_local_ba(map::Id keyframe) const {
   std::vector<std::pair<int, map::Id>> ranked;
   for (const auto& [id, n] : outside) ranked.emplace_back(-n, id);
   std::sort(ranked.begin(), ranked.end());
-  if (ranked.size() > kMaxFixedKeyframes) ranked.resize(kMaxFixedKeyframes);
+  if (ranked.size() > bound(settings_.ba_fixed_keyframes)) {
+    ranked.resize(bound(settings_.ba_fixed_keyframes));
+  }
   for (const auto& [neg_n, id] : ranked) {
     pose_index[id] = p.poses.size();
     p.keyframes.push_back(id);
@@ -108,7 +111,9 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe, std::unique_lock<st
   if (!any_free || p.observations.size() < 10) return;
   optim::BaSettings s;
   s.bf = settings_.camera.bf;
-  s.deterministic = settings_.deterministic;
+  // One thread in both modes: in the threaded one local mapping runs beside the tracker, and a
+  // solve on every core would take the tracker's (ORB-SLAM2 also gives each stage one thread).
+  s.deterministic = true;
   s.abort = abort_;
   const auto& c = settings_.camera;
   const std::uint64_t epoch = map_.pose_epoch();

@@ -26,6 +26,10 @@ void validate(const SlamSettings& s) {
     bad("keyframe spacing must be >= 1 (max) and >= 0 (min)");
   }
   if (s.mapping_delay_frames < 0) bad("the mapping delay must be >= 0 frames");
+  if (s.ba_window_keyframes < 0 || s.ba_window_keyframes == 1) {
+    bad("the local BA window must be 0 (no bound) or >= 2 keyframes");
+  }
+  if (s.ba_fixed_keyframes < 0) bad("the local BA fixed keyframes must be >= 0 (0 = no bound)");
   if (s.relocalisation_frames < 0) bad("the relocalisation frames must be >= 0");
   if (!(s.brute_force_ratio > 0 && s.brute_force_ratio <= 1)) {
     bad("the brute-force ratio must be in (0, 1]");

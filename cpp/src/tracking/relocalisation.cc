@@ -74,30 +74,24 @@ void Tracker::add_bow(map::KeyFrame& keyframe) const {
                          keyframe.bow_features);
 }
 
-bool Tracker::relocalise(TrackStats& stats, long skip_map) {
+bool Tracker::relocalise(TrackStats& stats, const std::set<map::Id>& skipped) {
   std::vector<map::Id> candidates;
   place::FeatureVector frame_features;
   if (vocabulary_) {
     place::BowVector bow;
     vocabulary_->transform(current_.features.descriptors.data(), current_.features.size(),
                            place::direct_index_level(*vocabulary_), bow, frame_features);
-    std::set<place::KeyframeId> skipped;
-    if (skip_map >= 0) {
-      for (const auto& [id, kf] : map_.keyframes()) {
-        if (kf.map_id == skip_map) skipped.insert(id);
-      }
-    }
     const auto found = map_.database().relocalisation_candidates(
         bow, [this](place::KeyframeId kf) { return map_.best_covisibles(kf, kCovisiblesPerGroup); },
         skipped);
     for (const auto& c : found) {
       const map::KeyFrame* kf = map_.keyframe(c.keyframe);
-      if (kf != nullptr && !kf->bad && kf->map_id != skip_map) candidates.push_back(c.keyframe);
+      if (kf != nullptr && !kf->bad) candidates.push_back(c.keyframe);
     }
   } else {
     for (auto it = map_.keyframes().rbegin();
          it != map_.keyframes().rend() && candidates.size() < kNewestCandidates; ++it) {
-      if (!it->second.bad && it->second.map_id != skip_map) candidates.push_back(it->first);
+      if (!it->second.bad && skipped.count(it->first) == 0) candidates.push_back(it->first);
     }
   }
   stats.n_place_candidates = static_cast<int>(candidates.size());
@@ -117,23 +111,24 @@ bool Tracker::rejoin_older_map(TrackStats& stats) {
   const map::KeyFrame* ref = map_.keyframe(reference_);
   if (ref == nullptr || ref->map_id != young_map_) {
     // Loop closing has joined it to an older map meanwhile.
-    if (ref != nullptr) young_map_ = -1;
+    if (ref != nullptr) forget_young_map();
     return false;
   }
-  const auto own =
-      std::count_if(map_.keyframes().begin(), map_.keyframes().end(),
-                    [&](const auto& k) { return !k.second.bad && k.second.map_id == young_map_; });
+  const auto own = std::count_if(young_keyframes_.begin(), young_keyframes_.end(), [&](map::Id id) {
+    const map::KeyFrame* kf = map_.keyframe(id);
+    return kf != nullptr && !kf->bad;
+  });
   if (own >= kMaxRejoiningKeyframes) {
     // Its own drift can no longer be told from the gap's: loop closing, which bends the graph
     // instead of moving the map rigidly, joins it when the walk returns.
-    young_map_ = -1;
+    forget_young_map();
     return false;
   }
   const Frame tracked = current_;
   const map::Id tracked_reference = reference_;
   const int tracked_inliers = inliers_;
   TrackStats attempt;
-  if (!relocalise(attempt, young_map_) || !track_local_map(attempt)) {
+  if (!relocalise(attempt, young_keyframes_) || !track_local_map(attempt)) {
     if (attempt.relocalised_keyframe >= 0) undo_local_map();
     current_ = tracked;
     reference_ = tracked_reference;
@@ -146,7 +141,7 @@ bool Tracker::rejoin_older_map(TrackStats& stats) {
   map_.move_map(young_map_, map_.keyframe(reference_)->map_id, old_from_young);
   last_.cam_from_world = last_.cam_from_world * young_from_old;
   for (auto& [index, pose] : recent_poses_) pose = pose * young_from_old;
-  young_map_ = -1;
+  forget_young_map();
   stats.method = TrackingMethod::RejoinedMap;
   stats.n_place_candidates = attempt.n_place_candidates;
   stats.relocalised_keyframe = attempt.relocalised_keyframe;
@@ -154,6 +149,11 @@ bool Tracker::rejoin_older_map(TrackStats& stats) {
   stats.n_local_matches = attempt.n_local_matches;
   stats.n_inliers = attempt.n_inliers;
   return true;
+}
+
+void Tracker::forget_young_map() {
+  young_map_ = -1;
+  young_keyframes_.clear();
 }
 
 bool Tracker::relocalise_against(map::Id candidate, const place::FeatureVector& frame_features,

@@ -344,6 +344,7 @@ void Tracker::start_new_map(TrackStats& stats) {
   }
   young_map_ = next_map_id_;
   make_map_keyframe(parent, next_map_id_++);
+  young_keyframes_ = {reference_};
   has_velocity_ = false;
   recent_poses_.clear();
   failed_relocalisations_ = 0;
@@ -607,7 +608,9 @@ void Tracker::create_keyframe() {
     if (map_.point(pid) == nullptr) pid = map::kNone;
   }
   add_bow(kf);
+  const long map_id = kf.map_id;
   const map::Id id = map_.add_keyframe(std::move(kf)).id;
+  if (young_map_ >= 0 && map_id == young_map_) young_keyframes_.insert(id);
   // New points from depth: every close keypoint without a point, and at least the 100 nearest.
   std::vector<std::pair<double, std::size_t>> by_depth;
   for (std::size_t i = 0; i < current_.features.size(); ++i) {

@@ -51,6 +51,11 @@ struct SlamSettings {
   /// made and counts as busy until then, as the threaded mode's does while it works; 0 = at
   /// once (it then never looks busy to the keyframe decision).
   int mapping_delay_frames = 0;
+  /// Local bundle adjustment bounds: the keyframes that move (the new one and its strongest
+  /// covisible ones) and the keyframes held fixed (of those outside the window that observe its
+  /// points, the ones with the most such observations); 0 = no bound (ORB-SLAM2).
+  int ba_window_keyframes = 0;
+  int ba_fixed_keyframes = 0;
 
   RunMode run_mode() const { return deterministic ? RunMode::Deterministic : RunMode::Threaded; }
 };

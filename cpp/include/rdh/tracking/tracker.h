@@ -42,6 +42,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <utility>
 #include <vector>
 
@@ -164,8 +165,9 @@ class Tracker {
   void start_new_map(TrackStats& stats);
   bool track_motion_model(TrackStats& stats);
   bool track_reference_keyframe(TrackStats& stats);
-  /// Relocalise in the keyframes of every map but `skip_map` (-1: all maps).
-  bool relocalise(TrackStats& stats, long skip_map = -1);
+  /// Relocalise in the keyframes of every map, `skipped` keyframes left out.
+  bool relocalise(TrackStats& stats, const std::set<map::Id>& skipped = {});
+  void forget_young_map();
   /// After the frame was tracked in a map started after a lost stretch and not yet joined to an
   /// older one: relocalise it in the older maps too. On success the newer map moves into the
   /// older map's world (the relocalised pose against the tracked one gives the transform) and
@@ -211,6 +213,8 @@ class Tracker {
   /// The map started after the last lost stretch while no older map has taken it in (-1 when
   /// there is none).
   long young_map_ = -1;
+  /// The keyframes the tracker made in the young map (some may have been culled since).
+  std::set<map::Id> young_keyframes_;
   map::Id reference_ = map::kNone;
   long last_keyframe_frame_ = 0;
   long next_index_ = 0;
