@@ -249,6 +249,65 @@ fn deterministic_mapping_delay_cuts_keyframes_among_walkers_without_losing_accur
     );
 }
 
+/// The local bundle adjustment moves at most `LocalMapping.windowKeyframes` keyframes and holds
+/// at most `LocalMapping.fixedKeyframes` fixed, so its cost follows the bounds and not the map;
+/// in this small room the unbounded window spans most of the map.
+#[test]
+fn local_bundle_adjustment_stays_within_its_bounds_without_losing_accuracy() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = rendered("walking_xyz", FRAMES, &["--rig", "paper"]);
+    const BOUND: i32 = 8;
+    let run = |bound: i32| {
+        let out = dir.path().join(format!("bound{bound}"));
+        let s = rdhslam::pipeline::settings::RunSettings {
+            ba_window_keyframes: bound,
+            ba_fixed_keyframes: bound,
+            ..Default::default()
+        };
+        run_with_settings(&seq, &out, &s);
+        let (ate_m, tracked) = ate(&seq, &out);
+        let ba = run_json(&out)["local_ba"].clone();
+        let max = |key: &str| ba[key]["max"].as_f64().unwrap();
+        (
+            ate_m,
+            tracked,
+            max("window"),
+            max("fixed"),
+            max("observations"),
+        )
+    };
+    let defaults = rdhslam::pipeline::settings::RunSettings::default();
+    assert_eq!(
+        (defaults.ba_window_keyframes, defaults.ba_fixed_keyframes),
+        (20, 20)
+    );
+    let (free, n_free, window_free, fixed_free, obs_free) = run(0);
+    let (bounded, n_bounded, window, fixed, obs) = run(BOUND);
+    println!(
+        "walking_xyz (paper rig), {FRAMES} frames: unbounded window max {window_free}, fixed max \
+         {fixed_free}, observations max {obs_free}, ATE {:.2} cm; bounded to {BOUND} + {BOUND}: \
+         window max {window}, fixed max {fixed}, observations max {obs}, ATE {:.2} cm",
+        free * 100.0,
+        bounded * 100.0
+    );
+    assert_eq!((n_free, n_bounded), (FRAMES, FRAMES));
+    assert!(
+        window_free > f64::from(BOUND),
+        "the unbounded window ({window_free}) never exceeded the bound: the test shows nothing"
+    );
+    assert!(window <= f64::from(BOUND), "window of {window} keyframes");
+    assert!(fixed <= f64::from(BOUND), "{fixed} fixed keyframes");
+    assert!(
+        obs < obs_free,
+        "observations {obs} against {obs_free} unbounded"
+    );
+    assert!(bounded <= 0.025, "bounded ATE {bounded} m");
+    assert!(
+        bounded <= 1.3 * free + 0.002,
+        "bounded ATE {bounded} m against {free} m unbounded"
+    );
+}
+
 #[test]
 fn crowded_people_near_the_camera_thermal_mask_within_2_5_cm_and_5x_better_than_without() {
     // Four people walking 1-2 m in front of the camera cover about a third of the frame; the

@@ -434,6 +434,28 @@ mod tests {
             format!("{e:#}").contains("s.yaml: key `LocalMapping.deterministicDelay`"),
             "{e:#}"
         );
+        for (key, bad) in [
+            ("LocalMapping.windowKeyframes", "1"),
+            ("LocalMapping.windowKeyframes", "-3"),
+            ("LocalMapping.fixedKeyframes", "-1"),
+        ] {
+            let text = RunSettings::default()
+                .to_yaml()
+                .replace(&format!("{key}: 20"), &format!("{key}: {bad}"));
+            let e = RunSettings::parse(&text, Path::new("s.yaml")).unwrap_err();
+            assert!(
+                format!("{e:#}").contains(&format!("s.yaml: key `{key}`")),
+                "{key}: {bad}: {e:#}"
+            );
+        }
+        let text = RunSettings::default()
+            .to_yaml()
+            .replace("LocalMapping.fixedKeyframes: 20\n", "");
+        let e = RunSettings::parse(&text, Path::new("s.yaml")).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("LocalMapping.fixedKeyframes"),
+            "{e:#}"
+        );
     }
 
     #[test]
