@@ -12,7 +12,7 @@
 
 mod common;
 
-use common::{ate, rdhslam_concurrently, rendered, run_json};
+use common::{ate, rdhslam_concurrently, rendered, rendered_for_one_test, run_json};
 use rdhslam::pipeline::settings::RunSettings;
 use std::path::Path;
 
@@ -104,7 +104,12 @@ fn loop_preset_loop_is_closed_within_4_5_cm_and_1_5x_lower_than_without_loop_clo
 #[ignore = "renders 600 frames of the loop preset with another seed (270 CPU-s) and runs them twice: ~4 min"]
 fn a_person_filling_the_view_loses_no_frame_and_the_loop_still_closes() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = rendered("loop", FRAMES, &["--scale", SCALE, "--seed", "3"]);
+    let seq = rendered_for_one_test(
+        dir.path(),
+        "loop",
+        FRAMES,
+        &["--scale", SCALE, "--seed", "3"],
+    );
     let (masked, unmasked) = run_masked_and_unmasked(&seq, dir.path(), &[]);
     let j = run_json(&masked);
     let (a, na) = ate(&seq, &masked);
@@ -145,7 +150,12 @@ fn a_person_filling_the_view_loses_no_frame_and_the_loop_still_closes() {
 #[ignore = "renders 600 frames of the loop preset with another seed (270 CPU-s) and runs them twice: ~4 min"]
 fn a_person_filling_the_view_costs_only_those_frames_and_the_new_map_is_merged() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = rendered("loop", FRAMES, &["--scale", SCALE, "--seed", "202"]);
+    let seq = rendered_for_one_test(
+        dir.path(),
+        "loop",
+        FRAMES,
+        &["--scale", SCALE, "--seed", "202"],
+    );
     let settings = RunSettings {
         relocalisation_frames: 1,
         ..RunSettings::default()

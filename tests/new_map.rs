@@ -17,7 +17,7 @@
 mod common;
 
 use common::recut::recut;
-use common::{ate, rendered, run_json, run_with_settings_and};
+use common::{ate, rendered, rendered_for_one_test, run_json, run_with_settings_and};
 use rdhslam::pipeline::settings::RunSettings;
 
 const FRAMES: usize = 600;
@@ -114,7 +114,7 @@ fn a_jump_into_unmapped_space_starts_a_new_map_that_loop_closing_merges() {
 #[test]
 fn a_young_map_that_relocalises_in_the_older_one_moves_into_it() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = rendered("walking_xyz", 150, &["--seed", "3"]);
+    let seq = rendered_for_one_test(dir.path(), "walking_xyz", 150, &["--seed", "3"]);
     let (rejoined, waited) = (dir.path().join("rejoined"), dir.path().join("waited"));
     std::thread::scope(|s| {
         s.spawn(|| run_masked(&seq, &rejoined, 1));

@@ -12,7 +12,7 @@
 mod common;
 
 use common::recut::recut;
-use common::{rdhslam, rendered, run_json, se3_ape, BIN};
+use common::{rdhslam, rendered_for_one_test, run_json, se3_ape, BIN};
 use rdhslam::core::tum::read_tum;
 use std::path::Path;
 use std::process::Command;
@@ -167,7 +167,7 @@ fn check_relocalisation(
 #[test]
 fn lost_in_a_blank_stretch_then_jumped_back_relocalises_within_10_frames() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = rendered("static", FRAMES, &["--fps", FPS]);
+    let seq = rendered_for_one_test(dir.path(), "static", FRAMES, &["--fps", FPS]);
     // Every frame, 6 blank frames, then original frames 56..76 again: a jump back by 7-9 s.
     let mut plan: Vec<Option<usize>> = (0..GAP).map(Some).collect();
     plan.extend(std::iter::repeat_n(None, BACK - GAP));

@@ -99,6 +99,29 @@ pub fn rendered(preset: &str, frames: usize, extra: &[&str]) -> std::path::PathB
     synth_cache(&args)
 }
 
+/// A render of `preset` like `rendered`'s, made in `dir` (the test's temporary folder) and gone
+/// with it, for a sequence that only one test reads: the cache keeps every render until the test
+/// run ends, and a 600-frame loop is 1.4 GB.
+pub fn rendered_for_one_test(
+    dir: &std::path::Path,
+    preset: &str,
+    frames: usize,
+    extra: &[&str],
+) -> std::path::PathBuf {
+    let n = frames.to_string();
+    let seq = dir.join("sequence");
+    let out = seq.to_str().unwrap();
+    rdhslam(
+        &[
+            &["synth", out, "--preset", preset, "--frames", &n][..],
+            extra,
+            &["-q"],
+        ]
+        .concat(),
+    );
+    seq
+}
+
 /// A copy of the render of `rendered(preset, frames, extra)` in `dir`, for a test that damages
 /// its sequence on purpose.
 pub fn synth(dir: &std::path::Path, preset: &str, frames: usize, extra: &[&str]) {
