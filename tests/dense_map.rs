@@ -97,7 +97,7 @@ fn completeness(seq: &Path, out: &Path, map: &PointGrid) -> f64 {
 fn check_files(out: &Path) -> Vec<[f32; 3]> {
     let j = run_json(out);
     let stats = &j["dense"]["stats"];
-    let n = stats["points_voxel"].as_u64().unwrap() as usize;
+    let n = stats["points_map"].as_u64().unwrap() as usize;
     let ply = read_ply(&out.join("map.ply"));
     assert_eq!(ply.len(), n, "PLY points vs run.json");
     assert_eq!(
@@ -203,13 +203,13 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
         let j = run_json(out);
         let st = &j["dense"]["stats"];
         println!(
-            "{name}: {} keyframes; points {} -> {} (statistical) -> {} (voxel); \
+            "{name}: {} keyframes; points {} -> {} (voxel) -> {} (statistical); \
              within 5 cm of a body {:.3}%, of them off the true static surface (ghosts) {:.3}%; \
              completeness {:.1}%; ms statistical {:.0} voxel {:.0} octomap {:.0}; files {}",
             st["keyframes_used"],
             st["points_stitched"],
-            st["points_statistical"],
             st["points_voxel"],
+            st["points_statistical"],
             near_body * 100.0,
             ghost * 100.0,
             complete * 100.0,
@@ -251,8 +251,8 @@ fn thermal_mask_keeps_people_out_of_the_dense_map() {
     ]);
     let record: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(coarse.join("map.json")).unwrap()).unwrap();
-    let n_coarse = record["stats"]["points_voxel"].as_u64().unwrap();
-    let n_run = run_json(&masked)["dense"]["stats"]["points_voxel"]
+    let n_coarse = record["stats"]["points_map"].as_u64().unwrap();
+    let n_run = run_json(&masked)["dense"]["stats"]["points_map"]
         .as_u64()
         .unwrap();
     println!("map rebuilt with a 5 cm voxel leaf: {n_coarse} points (run: {n_run})");

@@ -168,7 +168,7 @@ fn recording_holds_what_run_json_reports() {
     assert_eq!(strip("/world/trajectory/ground_truth"), 1);
     assert_eq!(
         static_count(&c, "/world/dense_map", "Points3D:positions"),
-        report["dense"]["stats"]["points_voxel"].as_u64().unwrap(),
+        report["dense"]["stats"]["points_map"].as_u64().unwrap(),
         "the dense cloud as map.ply has it"
     );
     assert_eq!(per_frame(&c, "/tracking/log", "TextLog:text"), all);

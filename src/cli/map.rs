@@ -98,7 +98,7 @@ pub fn run(args: &MapArgs, quiet: bool) -> Result<()> {
             "{} keyframes, {} points after the filters; map.ply, map.pcd, map.ot, map.bt and \
              map.json in {} ({:.1} s)",
             map.stats.keyframes_used,
-            map.stats.points_voxel,
+            map.stats.points_map,
             out.display(),
             start.elapsed().as_secs_f64()
         );

@@ -334,13 +334,14 @@ pub fn run(args: &RunArgs, quiet: bool) -> Result<()> {
         if let Some(d) = &output.dense {
             let s = &d.stats;
             println!(
-                "dense map: {} keyframes, {} -> {} (merged) -> {} (statistical) -> {} (voxel) \
-                 points; {} occupied OctoMap leaves",
+                "dense map: {} keyframes, {} -> {} (merged) -> {} points (voxel grid {}, \
+                 statistical filter {}); {} occupied OctoMap leaves",
                 s.keyframes_used,
                 s.points_stitched,
                 s.points_merged,
-                s.points_statistical,
+                s.points_map,
                 s.points_voxel,
+                s.points_statistical,
                 s.octomap_occupied_leaves
             );
         }

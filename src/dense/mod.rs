@@ -20,11 +20,16 @@
 //! final one (PCL VoxelGrid, 5 mm by default), whenever the unmerged points outnumber the
 //! merged ones: the copies of a surface that many keyframes saw collapse, so the stitched cloud
 //! grows with the mapped surface, not with keyframes x pixels. The merged cloud goes through
-//! PCL's StatisticalOutlierRemoval (k = 50, 1.0 sigma) and VoxelGrid (1.5 cm), the paper's
-//! filters; that cloud is `map.ply`/`map.pcd`. The ColorOcTree (1.5 cm) is filled in one of two ways:
+//! the paper's filters, PCL's VoxelGrid (1.5 cm) and StatisticalOutlierRemoval (k = 50, 1.0
+//! sigma); that cloud is `map.ply`/`map.pcd`. The ColorOcTree (1.5 cm) is filled in one of two
+//! ways:
 //!
-//! - [`Insertion::Points`] (default, the paper's): the voxel-filtered cloud, each point a hit.
-//! - [`Insertion::Rays`]: per keyframe, its points that survived the statistical filter
+//! - [`Insertion::Points`] (default, the paper's): the filtered cloud, each point a hit. The
+//!   voxel grid runs first (the paper's order is the other way round): the statistical filter's
+//!   cost grows with its input, and the voxel grid leaves a third of the merged points.
+//! - [`Insertion::Rays`]: the statistical filter first (on the merged points, so that each
+//!   survivor's keyframe is known), then the voxel grid; per keyframe, its points that survived
+//!   the statistical filter
 //!   (found again by walking the order-preserving filter output), thinned to one per octree voxel,
 //!   inserted as a scan from the keyframe's camera centre; the free space along the rays is
 //!   cleared, so voxels once occupied by a person who walked on become free.
@@ -127,10 +132,14 @@ pub struct DenseStats {
     /// After merging them on the fine grid as they come (point insertion; with ray insertion
     /// the stitched points, unmerged).
     pub points_merged: usize,
-    /// After the statistical outlier filter.
+    /// After the statistical outlier filter (point insertion: of the voxel grid's points;
+    /// ray insertion: of the merged points).
     pub points_statistical: usize,
-    /// After the voxel filter (the written cloud).
+    /// After the voxel filter (point insertion: of the merged points; ray insertion: of the
+    /// statistical filter's survivors).
     pub points_voxel: usize,
+    /// Points of the written cloud (map.ply, map.pcd): the last filter's output.
+    pub points_map: usize,
     /// Points inserted into the OctoMap (rays: after per-keyframe thinning).
     pub points_octomap: usize,
     /// Occupied OctoMap leaves.
@@ -406,30 +415,46 @@ impl DenseMapper {
         stats.points_merged = stitched.len();
         stats.ms_stitch = ms(t);
 
-        let t = Instant::now();
-        let statistical = if stitched.len() > set.outlier_k {
-            statistical_outlier_filter(&stitched, set.outlier_k, set.outlier_stddev)
-                .context("statistical outlier filter")?
-        } else {
-            stitched.clone()
+        // Point insertion runs the voxel grid first: the statistical filter then works on a
+        // few points per voxel rather than on every merged point (a third of them), and its
+        // survivors are the map. Ray insertion makes each keyframe's survivors a scan from its
+        // camera centre, and which keyframe a point came from is known only among the stitched
+        // points, so there the (order-preserving) statistical filter comes first.
+        let (cloud, survivors) = match set.insertion {
+            Insertion::Points => {
+                let t = Instant::now();
+                let voxel = voxel_filter(&stitched, set.voxel_leaf).context("voxel filter")?;
+                stats.points_voxel = voxel.len();
+                stats.ms_voxel = ms(t);
+                let t = Instant::now();
+                let cloud = outlier_filtered(&voxel, set)?;
+                stats.points_statistical = cloud.len();
+                stats.ms_statistical = ms(t);
+                (cloud, None)
+            }
+            Insertion::Rays => {
+                let t = Instant::now();
+                let statistical = outlier_filtered(&stitched, set)?;
+                stats.points_statistical = statistical.len();
+                stats.ms_statistical = ms(t);
+                let t = Instant::now();
+                let cloud = voxel_filter(&statistical, set.voxel_leaf).context("voxel filter")?;
+                stats.points_voxel = cloud.len();
+                stats.ms_voxel = ms(t);
+                (cloud, Some(statistical))
+            }
         };
-        stats.points_statistical = statistical.len();
-        stats.ms_statistical = ms(t);
-
-        let t = Instant::now();
-        let cloud = voxel_filter(&statistical, set.voxel_leaf).context("voxel filter")?;
-        stats.points_voxel = cloud.len();
-        stats.ms_voxel = ms(t);
+        stats.points_map = cloud.len();
 
         let t = Instant::now();
         let mut octree = OctomapBuilder::new(set.octomap_resolution)?;
-        match set.insertion {
-            Insertion::Points => {
+        match &survivors {
+            None => {
                 octree.insert_points(&cloud)?;
                 stats.points_octomap = cloud.len();
             }
-            Insertion::Rays => {
-                let owner = survivor_owners(&stitched, &statistical, &spans)?;
+            Some(statistical) => {
+                let owner = survivor_owners(&stitched, statistical, &spans)?;
                 let mut per_kf: Vec<ColoredCloud> = vec![ColoredCloud::new(); spans.len()];
                 for ((p, c), &k) in statistical.xyz.iter().zip(&statistical.rgb).zip(&owner) {
                     per_kf[k].push(*p, *c);
@@ -455,6 +480,17 @@ impl DenseMapper {
             stats,
             settings: set.clone(),
         })
+    }
+}
+
+/// PCL's statistical outlier filter with the settings' k and sigma (a copy for a cloud of at
+/// most k points, which has no k neighbours).
+fn outlier_filtered(cloud: &ColoredCloud, set: &DenseSettings) -> Result<ColoredCloud> {
+    if cloud.len() > set.outlier_k {
+        statistical_outlier_filter(cloud, set.outlier_k, set.outlier_stddev)
+            .context("statistical outlier filter")
+    } else {
+        Ok(cloud.clone())
     }
 }
 
