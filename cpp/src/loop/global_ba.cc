@@ -40,7 +40,7 @@ optim::BaResult solve_global_ba(const GlobalBaProblem& problem, const slam::Slam
   s.iterations_first = 10;
   s.single_round = true;
   s.bf = settings.camera.bf;
-  s.deterministic = settings.deterministic;
+  s.single_thread = settings.deterministic;
   s.abort = abort;
   const auto& c = settings.camera;
   return optim::bundle_adjust(problem.poses, problem.positions, problem.observations, c, s);

@@ -75,9 +75,8 @@ LocalBaProblem LocalMapping::gather_local_ba(map::Id keyframe) const {
   std::vector<std::pair<int, map::Id>> ranked;
   for (const auto& [id, n] : outside) ranked.emplace_back(-n, id);
   std::sort(ranked.begin(), ranked.end());
-  if (ranked.size() > bound(settings_.ba_fixed_keyframes)) {
-    ranked.resize(bound(settings_.ba_fixed_keyframes));
-  }
+  const std::size_t max_fixed = bound(settings_.ba_fixed_keyframes);
+  if (ranked.size() > max_fixed) ranked.resize(max_fixed);
   for (const auto& [neg_n, id] : ranked) {
     pose_index[id] = p.poses.size();
     p.keyframes.push_back(id);
@@ -113,7 +112,7 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe, std::unique_lock<st
   s.bf = settings_.camera.bf;
   // One thread in both modes: in the threaded one local mapping runs beside the tracker, and a
   // solve on every core would take the tracker's (ORB-SLAM2 also gives each stage one thread).
-  s.deterministic = true;
+  s.single_thread = true;
   s.abort = abort_;
   const auto& c = settings_.camera;
   const std::uint64_t epoch = map_.pose_epoch();

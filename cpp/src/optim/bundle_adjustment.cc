@@ -171,7 +171,7 @@ RoundCost solve(const std::vector<BaPose>& input_poses, std::vector<PoseVector>&
   options.logging_type = ceres::SILENT;
   options.minimizer_progress_to_stdout = false;
   options.num_threads =
-      s.deterministic ? 1 : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      s.single_thread ? 1 : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 
   AbortCallback abort_callback(s.abort);
   if (s.abort != nullptr) options.callbacks.push_back(&abort_callback);

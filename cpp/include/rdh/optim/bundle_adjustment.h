@@ -12,7 +12,7 @@
 // out of the first solve and flagged outliers (not an error). Points always move, also those
 // seen only by fixed poses; poses and points no observation touches come back unchanged.
 // Solver: Levenberg-Marquardt on SPARSE_SCHUR (points eliminated first; SuiteSparse, else
-// another sparse library, else DENSE_SCHUR), one thread when `deterministic`.
+// another sparse library, else DENSE_SCHUR), one thread when `single_thread`.
 //
 // Plain structs only: the map code converts to and from them, so this file knows nothing of
 // keyframes or map points. Errors: std::invalid_argument for bad inputs (indices out of range,
@@ -65,7 +65,7 @@ struct BaSettings {
   /// Baseline x fx of the virtual stereo camera.
   double bf = 0.0;
   /// Use a single thread and fixed ordering so the result is bit-for-bit repeatable.
-  bool deterministic = true;
+  bool single_thread = true;
   /// When set and true, Ceres stops after the current iteration (global BA interrupted by a
   /// new loop); the caller should drop the result.
   const std::atomic<bool>* abort = nullptr;
