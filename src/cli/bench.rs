@@ -76,7 +76,7 @@ pub struct BenchArgs {
 /// The ghosts of one run's dense map.
 #[derive(Clone, Debug, serde::Serialize)]
 struct GhostFigures {
-    /// Points of the dense map (after the statistical and voxel filters).
+    /// Points of the dense map (after the voxel and statistical filters).
     points: usize,
     /// Share of them within 5 cm of a true body at any frame.
     near_body_share: f64,
