@@ -231,9 +231,40 @@ impl Drop for Server {
     }
 }
 
-/// The viewer's command line (`rerun`, from the same venv as the SDK).
-fn rerun_cli() -> PathBuf {
-    python().with_file_name("rerun")
+/// The viewer's executable, from the same venv as the SDK. The binary itself, not the venv's
+/// `rerun` launcher: that is a Python script which, started with SIGINT ignored (as a job
+/// started in the background is), ignores it too, and which leaves the binary running when it is
+/// killed.
+fn rerun_binary() -> PathBuf {
+    let o = Command::new(python())
+        .args([
+            "-c",
+            "import os, rerun_cli; print(os.path.join(os.path.dirname(rerun_cli.__file__), 'rerun'))",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    PathBuf::from(String::from_utf8(o.stdout).unwrap().trim())
+}
+
+/// Wait until `path` has kept its size for a second (at most 60 s).
+fn wait_until_settled(path: &Path) {
+    let mut last = None;
+    let mut same = 0;
+    for _ in 0..600 {
+        let size = std::fs::metadata(path).map(|m| m.len()).ok();
+        same = if size.is_some() && size == last {
+            same + 1
+        } else {
+            0
+        };
+        if same >= 10 {
+            return;
+        }
+        last = size;
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    panic!("{} never settled (size {last:?})", path.display());
 }
 
 #[test]
@@ -247,8 +278,8 @@ fn streaming_to_a_viewer_delivers_the_frames() {
         .unwrap()
         .port();
     let saved = dir.path().join("received.rrd");
-    let mut server = Server(
-        Command::new(rerun_cli())
+    let server = Server(
+        Command::new(rerun_binary())
             .args(["--port", &port.to_string(), "--save"])
             .arg(&saved)
             .stdout(std::process::Stdio::null())
@@ -275,13 +306,10 @@ fn streaming_to_a_viewer_delivers_the_frames() {
         &address,
         "-q",
     ]);
-    // The server writes what it received when it is interrupted.
-    let stopped = Command::new("kill")
-        .args(["-INT", &server.0.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(stopped.success());
-    let _ = server.0.wait();
+    // The server writes what it receives as it comes: once the file stops growing, stopping the
+    // server (as the guard does) loses nothing.
+    wait_until_settled(&saved);
+    drop(server);
     let c = counts(&saved);
     let report = run_json(&out);
     let ok = report["per_frame"]
