@@ -192,6 +192,8 @@ mod bridge {
         robust: bool,
         /// Virtual stereo baseline x fx, pixels x metres.
         bf: f64,
+        /// Weight of a depth-backed observation's disparity (0 = ORB-SLAM2's u_R residual).
+        disparity_weight: f64,
     }
 
     /// Result of pose optimisation.
@@ -264,6 +266,9 @@ mod bridge {
         height: i32,
         /// Virtual stereo baseline x fx, pixels x metres.
         bf: f64,
+        /// Weight of a depth-backed keypoint's disparity in pose and bundle adjustment
+        /// (0 = ORB-SLAM2's u_R residual).
+        disparity_weight: f64,
         /// Smallest depth accepted as a measurement, metres.
         min_depth: f64,
         /// Largest depth accepted as a measurement, metres.
@@ -729,6 +734,8 @@ mod bridge {
         chi2_stereo: f64,
         /// Virtual stereo baseline x fx, pixels x metres.
         bf: f64,
+        /// Weight of a depth-backed observation's disparity (0 = ORB-SLAM2's u_R residual).
+        disparity_weight: f64,
         /// One thread, bit-for-bit repeatable.
         deterministic: bool,
     }
@@ -1056,6 +1063,7 @@ mod bridge {
             observation: &PoseObservation,
             camera: &PinholeParams,
             bf: f64,
+            disparity_weight: f64,
             pose: &PoseVector,
         ) -> Result<JacobianCheck>;
         /// Derivative check of the BA cost of `observation` (its point is the point block) at
@@ -1065,6 +1073,7 @@ mod bridge {
             observation: &PoseObservation,
             camera: &PinholeParams,
             bf: f64,
+            disparity_weight: f64,
             pose: &PoseVector,
         ) -> Result<BaJacobianCheck>;
         /// AutoDiff against central differences for the pose-graph edge cost.

@@ -97,7 +97,9 @@ fn both_blocks_of_every_ba_cost_match_central_differences() {
                 u_right,
                 sigma,
             };
-            let c = check_ba_jacobian(&obs, &CAM, BF, &cam_from_world).unwrap();
+            // Half the cases weigh the disparity, half keep ORB-SLAM2's residual.
+            let weight = if case % 2 == 0 { 0.0 } else { 10.0 };
+            let c = check_ba_jacobian(&obs, &CAM, BF, weight, &cam_from_world).unwrap();
             let kind = if k == 0 { "mono" } else { "stereo" };
             for (b, block) in [c.pose, c.point].into_iter().enumerate() {
                 assert_eq!(block.residuals, 2 + k);
@@ -121,7 +123,7 @@ fn both_blocks_of_every_ba_cost_match_central_differences() {
         u_right: None,
         sigma: 1.0,
     };
-    let e = check_ba_jacobian(&obs, &CAM, BF, &Isometry3::identity()).unwrap_err();
+    let e = check_ba_jacobian(&obs, &CAM, BF, 0.0, &Isometry3::identity()).unwrap_err();
     assert!(e.to_string().contains("failed to evaluate"), "{e}");
 }
 

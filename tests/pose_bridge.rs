@@ -78,7 +78,9 @@ fn every_reprojection_cost_matches_central_differences() {
                 u_right,
                 sigma,
             };
-            let c = check_reprojection_jacobian(&obs, &CAM, BF, &cam_from_world).unwrap();
+            // Half the cases weigh the disparity, half keep ORB-SLAM2's residual.
+            let weight = if case % 2 == 0 { 0.0 } else { 10.0 };
+            let c = check_reprojection_jacobian(&obs, &CAM, BF, weight, &cam_from_world).unwrap();
             assert_eq!(c.residuals, 2 + k);
             assert!(c.residual_difference < 1e-12, "{c:?}");
             assert!(
@@ -102,13 +104,26 @@ fn every_reprojection_cost_matches_central_differences() {
         u_right: None,
         sigma: 1.0,
     };
-    let e = check_reprojection_jacobian(&obs, &CAM, BF, &Isometry3::identity()).unwrap_err();
+    let e = check_reprojection_jacobian(&obs, &CAM, BF, 0.0, &Isometry3::identity()).unwrap_err();
     assert!(e.to_string().contains("failed to evaluate"), "{e}");
 }
 
+/// Depth noise of a structured-light Kinect (Khoshelham and Elberink 2012: about 1.6 mm/m^2,
+/// 4 cm at 5 m), metres at depth `z`.
+fn kinect_depth_sigma(z: f64) -> f64 {
+    1.6e-3 * z * z
+}
+
+/// Depth noise of a Kinect V2-like time-of-flight camera (the synthetic sequences' model:
+/// 1.2 mm, growing by 0.4 mm/m^2 beyond 0.5 m; 6 mm at 4 m), metres at depth `z`.
+fn time_of_flight_depth_sigma(z: f64) -> f64 {
+    1.2e-3 + 0.4e-3 * (z - 0.5).max(0.0).powi(2)
+}
+
 /// A scene of `n` points seen from `truth`, 1 px noise, a share `outliers` of gross outliers
-/// (15..60 px off), every other point depth-backed when `stereo`. Returns the observations and
-/// which ones are outliers.
+/// (15..60 px off), every other point depth-backed when `stereo` (its right coordinate made, as
+/// an RGB-D frame makes it, from the observed u and a measured depth with Kinect noise).
+/// Returns the observations and which ones are outliers.
 fn scene(
     rng: &mut Rng,
     truth: &Isometry3<f64>,
@@ -127,7 +142,8 @@ fn scene(
             z,
         );
         let mut pixel = [uv[0] + rng.gaussian(), uv[1] + rng.gaussian()];
-        let mut u_right = (stereo && i % 2 == 0).then(|| uv[0] - BF / z + rng.gaussian());
+        let measured_z = z + kinect_depth_sigma(z) * rng.gaussian();
+        let mut u_right = (stereo && i % 2 == 0).then(|| pixel[0] - BF / measured_z);
         let bad = rng.uniform(0.0, 1.0) < outliers;
         if bad {
             let r = rng.uniform(15.0, 60.0);
@@ -153,7 +169,7 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     (cam_centre_error, d.rotation.angle().to_degrees())
 }
 
-fn run_noisy_scene(stereo: bool, seed: u64) {
+fn run_noisy_scene(stereo: bool, seed: u64, disparity_weight: f64) {
     let mut rng = Rng(seed);
     let truth = pose([0.3, -0.5, 0.2], [0.4, -0.2, 1.5]);
     let (obs, is_outlier) = scene(&mut rng, &truth, 400, 0.2, stereo);
@@ -161,6 +177,7 @@ fn run_noisy_scene(stereo: bool, seed: u64) {
     let initial = pose([0.3 + 0.05, -0.5 - 0.03, 0.2 + 0.04], [0.46, -0.25, 1.53]);
     let settings = PoseOptimSettings {
         bf: BF,
+        disparity_weight,
         ..PoseOptimSettings::default()
     };
     let r = optimize_pose(&obs, &CAM, &initial, &settings).unwrap();
@@ -207,17 +224,94 @@ fn run_noisy_scene(stereo: bool, seed: u64) {
         kept as f64 >= 0.9 * (obs.len() - n_out) as f64,
         "{kept} inliers kept"
     );
-    assert!(share >= 0.93, "{share} classified correctly");
+    // ORB-SLAM2's u_R repeats the pixel's error, which its 3-DOF test does not expect: a little
+    // more of the true inliers fall out with depth than without.
+    assert!(share >= 0.92, "{share} classified correctly");
 }
 
 #[test]
 fn optimiser_recovers_the_pose_and_flags_outliers_with_depth() {
-    run_noisy_scene(true, 21);
+    run_noisy_scene(true, 21, 0.0);
+}
+
+#[test]
+fn optimiser_recovers_the_pose_and_flags_outliers_with_weighted_disparity() {
+    run_noisy_scene(true, 23, 10.0);
 }
 
 #[test]
 fn optimiser_recovers_the_pose_and_flags_outliers_monocular() {
-    run_noisy_scene(false, 22);
+    run_noisy_scene(false, 22, 0.0);
+}
+
+/// Camera-centre and rotation error RMS (m, degrees) over 20 views of a wall 4 m away with a
+/// little relief, seen in the right half of the image only (a person near the camera hides the
+/// left half), 1 px and time-of-flight depth noise.
+fn far_wall_half_hidden_error(disparity_weight: f64) -> (f64, f64) {
+    let truth = pose([0.02, -0.3, 0.01], [0.2, -0.1, 0.5]);
+    let initial = pose([0.02, -0.3 + 0.015, 0.01], [0.23, -0.1, 0.5]);
+    let settings = PoseOptimSettings {
+        bf: BF,
+        disparity_weight,
+        ..PoseOptimSettings::default()
+    };
+    let mut sum_dt2 = 0.0;
+    let mut sum_dr2 = 0.0;
+    let views = 20;
+    for seed in 0..views {
+        let mut rng = Rng(100 + seed);
+        let obs: Vec<PoseObservation> = (0..120)
+            .map(|_| {
+                let uv = [rng.uniform(330.0, 630.0), rng.uniform(10.0, 470.0)];
+                let z = 4.0 + rng.uniform(-0.1, 0.1);
+                let p_c = Point3::new(
+                    (uv[0] - CAM.cx) * z / CAM.fx,
+                    (uv[1] - CAM.cy) * z / CAM.fy,
+                    z,
+                );
+                let pixel = [uv[0] + rng.gaussian(), uv[1] + rng.gaussian()];
+                let measured_z = z + time_of_flight_depth_sigma(z) * rng.gaussian();
+                PoseObservation {
+                    point_in_world: truth.inverse() * p_c,
+                    pixel,
+                    u_right: Some(pixel[0] - BF / measured_z),
+                    sigma: 1.0,
+                }
+            })
+            .collect();
+        let r = optimize_pose(&obs, &CAM, &initial, &settings).unwrap();
+        let (dt, dr) = pose_error(&truth, &r.cam_from_world);
+        sum_dt2 += dt * dt;
+        sum_dr2 += dr * dr;
+    }
+    (
+        (sum_dt2 / views as f64).sqrt(),
+        (sum_dr2 / views as f64).sqrt(),
+    )
+}
+
+/// From pixels alone a small turn and a sideways step look alike on a far wall, so there the
+/// camera centre rests on the depth. ORB-SLAM2's residual weighs the depth as a disparity pixel
+/// (0.34 m of depth noise at 4 m for this camera); the weighted disparity trusts it ten times
+/// more, and the pose follows the depth.
+#[test]
+fn weighted_disparity_pins_the_pose_on_a_far_wall_half_hidden() {
+    let (orb_dt, orb_dr) = far_wall_half_hidden_error(0.0);
+    let (dt, dr) = far_wall_half_hidden_error(10.0);
+    println!(
+        "far wall, half hidden: camera centre error RMS {:.1} mm / rotation {:.3} deg with the \
+         disparity weighted 10x, {:.1} mm / {:.3} deg with ORB-SLAM2's residual",
+        dt * 1e3,
+        dr,
+        orb_dt * 1e3,
+        orb_dr
+    );
+    assert!(dt < 0.017, "camera centre error RMS {dt} m");
+    assert!(dr < 0.24, "rotation error RMS {dr} deg");
+    assert!(
+        dt < 0.8 * orb_dt,
+        "{dt} m weighted vs {orb_dt} m unweighted"
+    );
 }
 
 #[test]

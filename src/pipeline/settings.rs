@@ -78,6 +78,9 @@ pub struct RunSettings {
     pub min_depth: f64,
     /// See `min_depth`.
     pub max_depth: f64,
+    /// `Depth.disparityWeight`: how much more a depth-backed keypoint's disparity is trusted
+    /// than its pixel in pose and bundle adjustment; 0 = ORB-SLAM2's virtual right coordinate.
+    pub disparity_weight: f64,
     /// `Tracking.minInitPoints`.
     pub min_init_points: i32,
     /// `Tracking.relocalisationFrames` ([`SlamSettings::relocalisation_frames`]).
@@ -136,6 +139,7 @@ impl Default for RunSettings {
             orb: core.orb,
             min_depth: core.min_depth,
             max_depth: core.max_depth,
+            disparity_weight: core.disparity_weight,
             min_init_points: core.min_init_points,
             relocalisation_frames: core.relocalisation_frames,
             brute_force_ratio: core.brute_force_ratio,
@@ -197,6 +201,7 @@ impl RunSettings {
             },
             min_depth: r.real("Depth.min")?,
             max_depth: r.real("Depth.max")?,
+            disparity_weight: r.real("Depth.disparityWeight")?,
             min_init_points: int("Tracking.minInitPoints")?,
             relocalisation_frames: int("Tracking.relocalisationFrames")?,
             brute_force_ratio: r.real("Tracking.bruteForceRatio")? as f32,
@@ -233,6 +238,12 @@ impl RunSettings {
         }
         if s.th_depth <= 0.0 {
             return bad("ThDepth", "must be > 0");
+        }
+        if !(0.0..=1000.0).contains(&s.disparity_weight) {
+            return bad(
+                "Depth.disparityWeight",
+                "must be in 0..=1000 (0 = ORB-SLAM2's model)",
+            );
         }
         if s.fps < 1 {
             return bad("Camera.fps", "must be >= 1");
@@ -288,6 +299,10 @@ impl RunSettings {
              # Depth accepted as a measurement, metres.\n\
              Depth.min: {:.6}\n\
              Depth.max: {:.6}\n\
+             # Weight of a depth-backed keypoint's disparity (bf / z) against its pixel in pose and\n\
+             # bundle adjustment; 0 = ORB-SLAM2's virtual right coordinate, as noisy as a pixel (a\n\
+             # depth noise of z^2 px / bf: 0.54 m at 4 m for fx 370); w > 0 models z^2 px / (w bf).\n\
+             Depth.disparityWeight: {:.6}\n\
              # Depth-backed keypoints the first keyframe needs.\n\
              Tracking.minInitPoints: {}\n\
              # A lost tracker tries relocalisation for this many frames, then starts a new map (chained to\n\
@@ -335,6 +350,7 @@ impl RunSettings {
             self.orb.cell_size,
             self.min_depth,
             self.max_depth,
+            self.disparity_weight,
             self.min_init_points,
             self.relocalisation_frames,
             self.brute_force_ratio,
@@ -382,6 +398,7 @@ impl RunSettings {
         s.orb = self.orb;
         s.min_depth = self.min_depth;
         s.max_depth = self.max_depth;
+        s.disparity_weight = self.disparity_weight;
         s.min_init_points = self.min_init_points;
         s.relocalisation_frames = self.relocalisation_frames;
         s.max_frames_between_keyframes = self.fps;

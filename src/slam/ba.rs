@@ -79,6 +79,9 @@ pub struct BaSettings {
     /// Virtual stereo baseline x fx (pixels x metres); needed when any observation has
     /// `u_right`.
     pub bf: f64,
+    /// How much more a depth-backed observation's disparity `u - u_right = bf / z` is trusted
+    /// than its pixel; 0 keeps ORB-SLAM2's residual (`u_right` as noisy as a pixel).
+    pub disparity_weight: f64,
     /// One thread, bit-for-bit repeatable results.
     pub deterministic: bool,
 }
@@ -93,6 +96,7 @@ impl Default for BaSettings {
             chi2_mono: 5.991,
             chi2_stereo: 7.815,
             bf: 0.0,
+            disparity_weight: 0.0,
             deterministic: true,
         }
     }
@@ -153,6 +157,7 @@ pub fn bundle_adjust(
         chi2_mono: settings.chi2_mono,
         chi2_stereo: settings.chi2_stereo,
         bf: settings.bf,
+        disparity_weight: settings.disparity_weight,
         deterministic: settings.deterministic,
     };
     let r = ffi::bundle_adjust(&ps, &pts, &obs, camera, &s)?;

@@ -59,6 +59,9 @@ pub struct PoseOptimSettings {
     /// Virtual stereo baseline x fx (pixels x metres); needed when any observation has
     /// `u_right`.
     pub bf: f64,
+    /// How much more a depth-backed observation's disparity `u - u_right = bf / z` is trusted
+    /// than its pixel; 0 keeps ORB-SLAM2's residual (`u_right` as noisy as a pixel).
+    pub disparity_weight: f64,
 }
 
 impl Default for PoseOptimSettings {
@@ -71,6 +74,7 @@ impl Default for PoseOptimSettings {
             chi2_stereo: 7.815,
             robust: true,
             bf: 0.0,
+            disparity_weight: 0.0,
         }
     }
 }
@@ -126,6 +130,7 @@ pub fn optimize_pose(
         chi2_stereo: settings.chi2_stereo,
         robust: settings.robust,
         bf: settings.bf,
+        disparity_weight: settings.disparity_weight,
     };
     let r = ffi::optimize_pose(&obs, camera, &to_vector(initial), &s)?;
     Ok(PoseEstimate {

@@ -40,6 +40,10 @@ pub struct SlamSettings {
     pub height: usize,
     /// Virtual stereo baseline x fx (ORB-SLAM2's `Camera.bf`), pixels x metres.
     pub bf: f64,
+    /// How much more a depth-backed keypoint's disparity `bf / z` is trusted than its pixel in
+    /// pose and bundle adjustment; 0 keeps ORB-SLAM2's virtual right coordinate, weighed as a
+    /// pixel (see `cpp/include/rdh/optim/reprojection.h`, `depth_residual`).
+    pub disparity_weight: f64,
     /// Smallest depth accepted as a measurement, metres.
     pub min_depth: f64,
     /// Largest depth accepted as a measurement, metres.
@@ -106,6 +110,7 @@ impl SlamSettings {
             width,
             height,
             bf: baseline * camera.fx,
+            disparity_weight: 0.0,
             min_depth: 0.1,
             max_depth: 8.0,
             close_depth: DEFAULT_TH_DEPTH * baseline,
@@ -475,6 +480,7 @@ pub(super) fn to_ffi_settings(settings: &SlamSettings) -> Result<ffi::SlamSettin
         width: size(settings.width, "width")?,
         height: size(settings.height, "height")?,
         bf: settings.bf,
+        disparity_weight: settings.disparity_weight,
         min_depth: settings.min_depth,
         max_depth: settings.max_depth,
         close_depth: settings.close_depth,

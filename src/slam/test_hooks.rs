@@ -26,7 +26,8 @@ pub struct JacobianCheck {
     pub residuals: usize,
 }
 
-/// Check the Ceres cost of `observation` (the stereo cost when it has `u_right`, with `bf`) at
+/// Check the Ceres cost of `observation` (the stereo cost when it has `u_right`, with `bf` and
+/// `disparity_weight`, 0 = ORB-SLAM2's residual) at
 /// `cam_from_world`: its AutoDiff Jacobian with respect to [angle-axis, translation] against
 /// Ceres's central differences of the same functor. Errors: the point is behind the camera,
 /// `sigma` <= 0.
@@ -34,12 +35,14 @@ pub fn check_reprojection_jacobian(
     observation: &PoseObservation,
     camera: &Pinhole,
     bf: f64,
+    disparity_weight: f64,
     cam_from_world: &Isometry3<f64>,
 ) -> Result<JacobianCheck, SlamError> {
     let c = ffi::check_reprojection_jacobian(
         &observation.into(),
         camera,
         bf,
+        disparity_weight,
         &to_vector(cam_from_world),
     )?;
     Ok(check_from(&c))
@@ -64,16 +67,23 @@ fn check_from(c: &ffi::JacobianCheck) -> JacobianCheck {
 }
 
 /// Check the bundle-adjustment cost of `observation` (the stereo cost when it has `u_right`,
-/// with `bf`) at `cam_from_world` and the point `observation.point_in_world`: its AutoDiff
+/// with `bf` and `disparity_weight`) at `cam_from_world` and the point `observation.point_in_world`: its AutoDiff
 /// Jacobians with respect to the pose and to the point against Ceres's central differences of
 /// the same functor. Errors: the point is behind the camera, `sigma` <= 0.
 pub fn check_ba_jacobian(
     observation: &PoseObservation,
     camera: &Pinhole,
     bf: f64,
+    disparity_weight: f64,
     cam_from_world: &Isometry3<f64>,
 ) -> Result<BaJacobianCheck, SlamError> {
-    let c = ffi::check_ba_jacobian(&observation.into(), camera, bf, &to_vector(cam_from_world))?;
+    let c = ffi::check_ba_jacobian(
+        &observation.into(),
+        camera,
+        bf,
+        disparity_weight,
+        &to_vector(cam_from_world),
+    )?;
     Ok(BaJacobianCheck {
         pose: check_from(&c.pose),
         point: check_from(&c.point),

@@ -44,6 +44,7 @@ BaResult bundle_adjust(rust::Slice<const BaPose> poses, rust::Slice<const Vec3> 
     s.chi2_mono = settings.chi2_mono;
     s.chi2_stereo = settings.chi2_stereo;
     s.bf = settings.bf;
+    s.disparity_weight = settings.disparity_weight;
     s.single_thread = settings.deterministic;
 
     const auto r = rdh::optim::bundle_adjust(ps, pts, obs, to_pinhole(camera), s);

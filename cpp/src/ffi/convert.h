@@ -29,6 +29,7 @@ inline rdh::slam::SlamSettings to_settings(const SlamSettings& s) {
   out.camera.width = s.width;
   out.camera.height = s.height;
   out.camera.bf = s.bf;
+  out.camera.disparity_weight = s.disparity_weight;
   out.camera.min_depth = s.min_depth;
   out.camera.max_depth = s.max_depth;
   out.close_depth = s.close_depth;

@@ -24,6 +24,7 @@ PoseResult optimize_pose(rust::Slice<const PoseObservation> observations,
     s.chi2_stereo = settings.chi2_stereo;
     s.robust = settings.robust;
     s.bf = settings.bf;
+    s.disparity_weight = settings.disparity_weight;
     const auto r = rdh::optim::optimize_pose(obs, to_pinhole(camera), to_pose(initial), s);
     PoseResult out;
     out.cam_from_world = from_pose(r.cam_from_world);

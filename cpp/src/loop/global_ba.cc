@@ -40,6 +40,7 @@ optim::BaResult solve_global_ba(const GlobalBaProblem& problem, const slam::Slam
   s.iterations_first = 10;
   s.single_round = true;
   s.bf = settings.camera.bf;
+  s.disparity_weight = settings.camera.disparity_weight;
   s.single_thread = settings.deterministic;
   s.abort = abort;
   const auto& c = settings.camera;

@@ -110,6 +110,7 @@ void LocalMapping::local_bundle_adjustment(map::Id keyframe, std::unique_lock<st
   if (!any_free || p.observations.size() < 10) return;
   optim::BaSettings s;
   s.bf = settings_.camera.bf;
+  s.disparity_weight = settings_.camera.disparity_weight;
   // One thread in both modes: in the threaded one local mapping runs beside the tracker, and a
   // solve on every core would take the tracker's (ORB-SLAM2 also gives each stage one thread).
   s.single_thread = true;

@@ -9,9 +9,9 @@ ceres::CostFunction* make_ba_mono_cost(const Eigen::Vector2d& uv, const Pinhole&
 }
 
 ceres::CostFunction* make_ba_stereo_cost(const Eigen::Vector3d& uvr, const Pinhole& cam, double bf,
-                                         double sigma) {
+                                         double sigma, double disparity_weight) {
   return new ceres::AutoDiffCostFunction<StereoPointReprojection, 3, 6, 3>(
-      new StereoPointReprojection(uvr, cam, bf, sigma));
+      new StereoPointReprojection(uvr, cam, bf, sigma, disparity_weight));
 }
 
 ceres::CostFunction* make_ba_mono_cost_numeric(const Eigen::Vector2d& uv, const Pinhole& cam,
@@ -21,9 +21,9 @@ ceres::CostFunction* make_ba_mono_cost_numeric(const Eigen::Vector2d& uv, const 
 }
 
 ceres::CostFunction* make_ba_stereo_cost_numeric(const Eigen::Vector3d& uvr, const Pinhole& cam,
-                                                 double bf, double sigma) {
+                                                 double bf, double sigma, double disparity_weight) {
   return new ceres::NumericDiffCostFunction<StereoPointReprojection, ceres::CENTRAL, 3, 6, 3>(
-      new StereoPointReprojection(uvr, cam, bf, sigma));
+      new StereoPointReprojection(uvr, cam, bf, sigma, disparity_weight));
 }
 
 }  // namespace rdh::optim

@@ -71,11 +71,12 @@ void validate(const std::vector<BaPose>& poses, const std::vector<Eigen::Vector3
 
 /// Chi-square of one observation at the current estimate; +infinity behind the camera.
 double chi2_of(const BaObservation& o, const PoseVector& pose, const Eigen::Vector3d& p_w,
-               const Pinhole& cam, double bf) {
+               const Pinhole& cam, double bf, double disparity_weight) {
   double r[3] = {0.0, 0.0, 0.0};
   bool ok = false;
   if (o.stereo) {
-    const StereoPointReprojection f({o.pixel.x(), o.pixel.y(), o.u_right}, cam, bf, o.sigma);
+    const StereoPointReprojection f({o.pixel.x(), o.pixel.y(), o.u_right}, cam, bf, o.sigma,
+                                    disparity_weight);
     ok = f(pose.data(), p_w.data(), r);
   } else {
     const MonoPointReprojection f(o.pixel, cam, o.sigma);
@@ -140,7 +141,8 @@ RoundCost solve(const std::vector<BaPose>& input_poses, std::vector<PoseVector>&
     ceres::CostFunction* cost = nullptr;
     ceres::LossFunction* loss = nullptr;
     if (o.stereo) {
-      cost = make_ba_stereo_cost({o.pixel.x(), o.pixel.y(), o.u_right}, cam, s.bf, o.sigma);
+      cost = make_ba_stereo_cost({o.pixel.x(), o.pixel.y(), o.u_right}, cam, s.bf, o.sigma,
+                                 s.disparity_weight);
       if (robust) loss = &huber_stereo;
     } else {
       cost = make_ba_mono_cost(o.pixel, cam, o.sigma);
@@ -201,7 +203,7 @@ BaResult bundle_adjust(const std::vector<BaPose>& poses,
 
   const auto chi2 = [&](std::size_t i) {
     const auto& o = obs[i];
-    return chi2_of(o, est_poses[o.pose], est_points[o.point], cam, s.bf);
+    return chi2_of(o, est_poses[o.pose], est_points[o.point], cam, s.bf, s.disparity_weight);
   };
   const auto threshold = [&](std::size_t i) { return obs[i].stereo ? s.chi2_stereo : s.chi2_mono; };
 

@@ -56,12 +56,12 @@ bool is_stereo(const PoseObservation& o) { return o.stereo; }
 }  // namespace
 
 double observation_chi2(const PoseObservation& o, const Pinhole& cam, double bf,
-                        const PoseVector& pose) {
+                        const PoseVector& pose, double disparity_weight) {
   double r[3] = {0.0, 0.0, 0.0};
   bool ok = false;
   if (is_stereo(o)) {
     const StereoReprojection f(o.point_in_world, {o.pixel.x(), o.pixel.y(), o.u_right}, cam, bf,
-                               o.sigma);
+                               o.sigma, disparity_weight);
     ok = f(pose.data(), r);
   } else {
     const MonoReprojection f(o.point_in_world, o.pixel, cam, o.sigma);
@@ -80,7 +80,8 @@ PoseOptimResult optimize_pose(const std::vector<PoseObservation>& obs, const Pin
   // Observations behind the camera at the start cannot enter the first solve.
   result.inliers.assign(obs.size(), true);
   for (std::size_t i = 0; i < obs.size(); ++i) {
-    result.inliers[i] = std::isfinite(observation_chi2(obs[i], cam, s.bf, pose));
+    result.inliers[i] =
+        std::isfinite(observation_chi2(obs[i], cam, s.bf, pose, s.disparity_weight));
   }
 
   ceres::Solver::Options options;
@@ -99,7 +100,7 @@ PoseOptimResult optimize_pose(const std::vector<PoseObservation>& obs, const Pin
     const auto& o = obs[i];
     costs[i].reset(is_stereo(o)
                        ? make_stereo_cost(o.point_in_world, {o.pixel.x(), o.pixel.y(), o.u_right},
-                                          cam, s.bf, o.sigma)
+                                          cam, s.bf, o.sigma, s.disparity_weight)
                        : make_mono_cost(o.point_in_world, o.pixel, cam, o.sigma));
   }
   ceres::HuberLoss stereo_loss(std::sqrt(s.chi2_stereo));
@@ -128,7 +129,7 @@ PoseOptimResult optimize_pose(const std::vector<PoseObservation>& obs, const Pin
     }
     result.final_cost = summary.final_cost;
     for (std::size_t i = 0; i < obs.size(); ++i) {
-      const double chi2 = observation_chi2(obs[i], cam, s.bf, pose);
+      const double chi2 = observation_chi2(obs[i], cam, s.bf, pose, s.disparity_weight);
       const double threshold = is_stereo(obs[i]) ? s.chi2_stereo : s.chi2_mono;
       result.inliers[i] = chi2 <= threshold;
     }
@@ -138,7 +139,7 @@ PoseOptimResult optimize_pose(const std::vector<PoseObservation>& obs, const Pin
   for (std::size_t i = 0; i < obs.size(); ++i) {
     if (!result.inliers[i]) continue;
     ++result.n_inliers;
-    result.inlier_chi2 += observation_chi2(obs[i], cam, s.bf, pose);
+    result.inlier_chi2 += observation_chi2(obs[i], cam, s.bf, pose, s.disparity_weight);
   }
   return result;
 }

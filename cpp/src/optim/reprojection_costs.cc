@@ -9,9 +9,10 @@ ceres::CostFunction* make_mono_cost(const Eigen::Vector3d& p_w, const Eigen::Vec
 }
 
 ceres::CostFunction* make_stereo_cost(const Eigen::Vector3d& p_w, const Eigen::Vector3d& uvr,
-                                      const Pinhole& cam, double bf, double sigma) {
+                                      const Pinhole& cam, double bf, double sigma,
+                                      double disparity_weight) {
   return new ceres::AutoDiffCostFunction<StereoReprojection, 3, 6>(
-      new StereoReprojection(p_w, uvr, cam, bf, sigma));
+      new StereoReprojection(p_w, uvr, cam, bf, sigma, disparity_weight));
 }
 
 ceres::CostFunction* make_mono_cost_numeric(const Eigen::Vector3d& p_w, const Eigen::Vector2d& uv,
@@ -22,9 +23,9 @@ ceres::CostFunction* make_mono_cost_numeric(const Eigen::Vector3d& p_w, const Ei
 
 ceres::CostFunction* make_stereo_cost_numeric(const Eigen::Vector3d& p_w,
                                               const Eigen::Vector3d& uvr, const Pinhole& cam,
-                                              double bf, double sigma) {
+                                              double bf, double sigma, double disparity_weight) {
   return new ceres::NumericDiffCostFunction<StereoReprojection, ceres::CENTRAL, 3, 6>(
-      new StereoReprojection(p_w, uvr, cam, bf, sigma));
+      new StereoReprojection(p_w, uvr, cam, bf, sigma, disparity_weight));
 }
 
 }  // namespace rdh::optim

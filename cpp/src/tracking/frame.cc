@@ -71,6 +71,7 @@ int Frame::optimise_pose(const map::Map& map, const map::FeatureCamera& camera) 
   }
   optim::PoseOptimSettings ps;
   ps.bf = camera.bf;
+  ps.disparity_weight = camera.disparity_weight;
   const auto r = optim::optimize_pose(used, camera, map::to_pose_vector(cam_from_world), ps);
   cam_from_world = map::from_pose_vector(r.cam_from_world);
   for (std::size_t k = 0; k < used_index.size(); ++k) outlier[used_index[k]] = !r.inliers[k];
@@ -101,6 +102,7 @@ void Frame::refine_with_agreeing(const std::vector<optim::PoseObservation>& veri
   inliers.insert(inliers.end(), agreeing.begin(), agreeing.end());
   optim::PoseOptimSettings ps;
   ps.bf = camera.bf;
+  ps.disparity_weight = camera.disparity_weight;
   const auto joint = optim::optimize_pose(inliers, camera, verified_result.cam_from_world, ps);
   // The verified points' chi-square rise from their own optimum to the joint pose is, to first
   // order, the pose change's Mahalanobis distance under their information: the agreeing points
@@ -109,9 +111,11 @@ void Frame::refine_with_agreeing(const std::vector<optim::PoseObservation>& veri
   double own = 0.0;
   double dof = -6.0;
   for (std::size_t k = 0; k < n_inliers; ++k) {
-    const double at_own =
-        optim::observation_chi2(inliers[k], camera, camera.bf, verified_result.cam_from_world);
-    rise += optim::observation_chi2(inliers[k], camera, camera.bf, joint.cam_from_world) - at_own;
+    const double at_own = optim::observation_chi2(
+        inliers[k], camera, camera.bf, verified_result.cam_from_world, camera.disparity_weight);
+    rise += optim::observation_chi2(inliers[k], camera, camera.bf, joint.cam_from_world,
+                                    camera.disparity_weight) -
+            at_own;
     own += at_own;
     dof += inliers[k].stereo ? 3.0 : 2.0;
   }

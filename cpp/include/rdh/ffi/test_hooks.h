@@ -21,15 +21,16 @@ struct TriangulationView;
 struct TriangulationOutcome;
 
 /// AutoDiff against central differences for the pose-only cost of `observation` at `pose` (the
-/// stereo cost when it is stereo, with `bf`).
+/// stereo cost when it is stereo, with `bf` and `disparity_weight`).
 JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
                                           const PinholeParams& camera, double bf,
-                                          const PoseVector& pose);
+                                          double disparity_weight, const PoseVector& pose);
 
 /// AutoDiff against central differences for the BA cost of `observation` (the stereo cost when
-/// it is stereo, with `bf`) at pose `pose` and point `observation.point_in_world`, per block.
+/// it is stereo, with `bf` and `disparity_weight`) at pose `pose` and point
+/// `observation.point_in_world`, per block.
 BaJacobianCheck check_ba_jacobian(const PoseObservation& observation, const PinholeParams& camera,
-                                  double bf, const PoseVector& pose);
+                                  double bf, double disparity_weight, const PoseVector& pose);
 
 /// AutoDiff against central differences for the relative-pose cost of the pose graph.
 PoseGraphJacobianCheck check_pose_graph_jacobian(const PoseVector& pose_i, const PoseVector& pose_j,

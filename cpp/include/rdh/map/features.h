@@ -22,6 +22,9 @@ struct FeatureCamera : optim::Pinhole {
   int height = 0;
   /// Virtual stereo baseline x fx (pixels x metres).
   double bf = 0.0;
+  /// Weight of a depth-backed keypoint's disparity in pose and bundle adjustment
+  /// (`optim::depth_residual`; 0 = ORB-SLAM2's virtual right coordinate).
+  double disparity_weight = 0.0;
   /// Depth accepted as a measurement, metres.
   double min_depth = 0.0;
   double max_depth = 0.0;

@@ -4,8 +4,9 @@
 // AutoDiff functors).
 //
 // Blocks: pose [angle-axis (3), translation (3)] of T_c_w, then point p_w (3), world frame.
-// Residuals (observed - predicted) / sigma: (u, v) for a monocular observation, (u, v, u_R) with
-// u_R = u - bf / z for a depth-backed one. A point at z <= kMinDepth fails the evaluation.
+// Residuals (observed - predicted) / noise: (u, v) for a monocular observation, (u, v) and the
+// depth (`depth_residual`: u_R = u - bf / z, or the disparity alone) for a depth-backed one.
+// A point at z <= kMinDepth fails the evaluation.
 #pragma once
 
 #include "rdh/optim/reprojection.h"
@@ -37,10 +38,15 @@ struct MonoPointReprojection {
   double inv_sigma_;
 };
 
-/// Three residuals over blocks (pose 6, point 3): (u, v) and u_R = u - bf / z, over sigma.
+/// Three residuals over blocks (pose 6, point 3): (u, v) and the depth (`depth_residual`).
 struct StereoPointReprojection {
-  StereoPointReprojection(const Eigen::Vector3d& uvr, const Pinhole& cam, double bf, double sigma)
-      : uvr_(uvr), cam_(cam), bf_(bf), inv_sigma_(1.0 / sigma) {}
+  StereoPointReprojection(const Eigen::Vector3d& uvr, const Pinhole& cam, double bf, double sigma,
+                          double disparity_weight = 0.0)
+      : uvr_(uvr),
+        cam_(cam),
+        bf_(bf),
+        inv_sigma_(1.0 / sigma),
+        disparity_weight_(disparity_weight) {}
 
   template <typename T>
   bool operator()(const T* pose, const T* p_w, T* residual) const {
@@ -52,7 +58,7 @@ struct StereoPointReprojection {
     const T v = T(cam_.fy) * p_c[1] * inv_z + T(cam_.cy);
     residual[0] = (T(uvr_.x()) - u) * T(inv_sigma_);
     residual[1] = (T(uvr_.y()) - v) * T(inv_sigma_);
-    residual[2] = (T(uvr_.z()) - (u - T(bf_) * inv_z)) * T(inv_sigma_);
+    residual[2] = depth_residual(uvr_.x(), uvr_.z(), bf_, u, inv_z, inv_sigma_, disparity_weight_);
     return true;
   }
 
@@ -60,6 +66,7 @@ struct StereoPointReprojection {
   Pinhole cam_;
   double bf_;
   double inv_sigma_;
+  double disparity_weight_;
 };
 
 /// AutoDiff cost of a monocular BA observation (blocks: pose 6, point 3).
@@ -67,7 +74,7 @@ ceres::CostFunction* make_ba_mono_cost(const Eigen::Vector2d& uv, const Pinhole&
 
 /// AutoDiff cost of a depth-backed BA observation, uvr = (u, v, u_R).
 ceres::CostFunction* make_ba_stereo_cost(const Eigen::Vector3d& uvr, const Pinhole& cam, double bf,
-                                         double sigma);
+                                         double sigma, double disparity_weight = 0.0);
 
 /// Central-difference cost of the monocular BA functor (for derivative checks).
 ceres::CostFunction* make_ba_mono_cost_numeric(const Eigen::Vector2d& uv, const Pinhole& cam,
@@ -75,6 +82,7 @@ ceres::CostFunction* make_ba_mono_cost_numeric(const Eigen::Vector2d& uv, const 
 
 /// Central-difference cost of the depth-backed BA functor.
 ceres::CostFunction* make_ba_stereo_cost_numeric(const Eigen::Vector3d& uvr, const Pinhole& cam,
-                                                 double bf, double sigma);
+                                                 double bf, double sigma,
+                                                 double disparity_weight = 0.0);
 
 }  // namespace rdh::optim

@@ -64,6 +64,8 @@ struct BaSettings {
   double chi2_stereo = 7.815;
   /// Baseline x fx of the virtual stereo camera.
   double bf = 0.0;
+  /// Weight of a depth-backed observation's disparity (`depth_residual`; 0 = ORB-SLAM2's u_R).
+  double disparity_weight = 0.0;
   /// Use a single thread and fixed ordering so the result is bit-for-bit repeatable.
   bool single_thread = true;
   /// When set and true, Ceres stops after the current iteration (global BA interrupted by a

@@ -44,6 +44,8 @@ struct PoseOptimSettings {
   bool robust = true;
   /// Baseline x fx of the virtual stereo camera (needed when any observation is stereo).
   double bf = 0.0;
+  /// Weight of a depth-backed observation's disparity (`depth_residual`; 0 = ORB-SLAM2's u_R).
+  double disparity_weight = 0.0;
 };
 
 /// A pose T_c_w as [angle-axis (3), translation (3)].
@@ -67,6 +69,6 @@ PoseOptimResult optimize_pose(const std::vector<PoseObservation>& observations,
 
 /// Chi-square of one observation at `pose`; +infinity when the point is behind the camera.
 double observation_chi2(const PoseObservation& obs, const Pinhole& camera, double bf,
-                        const PoseVector& pose);
+                        const PoseVector& pose, double disparity_weight = 0.0);
 
 }  // namespace rdh::optim

@@ -31,7 +31,7 @@ JacobianCheck to_check(const rdh::optim::JacobianComparison& c, int residuals) {
 
 JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
                                           const PinholeParams& camera, double bf,
-                                          const PoseVector& pose) {
+                                          double disparity_weight, const PoseVector& pose) {
   return guarded("check_reprojection_jacobian", [&] {
     const auto o = to_observation(observation);
     const auto cam = to_pinhole(camera);
@@ -41,8 +41,10 @@ JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
     std::unique_ptr<ceres::CostFunction> numeric;
     if (o.stereo) {
       const Eigen::Vector3d uvr(o.pixel.x(), o.pixel.y(), o.u_right);
-      analytic.reset(rdh::optim::make_stereo_cost(o.point_in_world, uvr, cam, bf, o.sigma));
-      numeric.reset(rdh::optim::make_stereo_cost_numeric(o.point_in_world, uvr, cam, bf, o.sigma));
+      analytic.reset(
+          rdh::optim::make_stereo_cost(o.point_in_world, uvr, cam, bf, o.sigma, disparity_weight));
+      numeric.reset(rdh::optim::make_stereo_cost_numeric(o.point_in_world, uvr, cam, bf, o.sigma,
+                                                         disparity_weight));
     } else {
       analytic.reset(rdh::optim::make_mono_cost(o.point_in_world, o.pixel, cam, o.sigma));
       numeric.reset(rdh::optim::make_mono_cost_numeric(o.point_in_world, o.pixel, cam, o.sigma));
@@ -55,7 +57,7 @@ JacobianCheck check_reprojection_jacobian(const PoseObservation& observation,
 }
 
 BaJacobianCheck check_ba_jacobian(const PoseObservation& observation, const PinholeParams& camera,
-                                  double bf, const PoseVector& pose) {
+                                  double bf, double disparity_weight, const PoseVector& pose) {
   return guarded("check_ba_jacobian", [&] {
     const auto cam = to_pinhole(camera);
     if (!(observation.sigma > 0)) {
@@ -66,8 +68,10 @@ BaJacobianCheck check_ba_jacobian(const PoseObservation& observation, const Pinh
     std::unique_ptr<ceres::CostFunction> numeric;
     if (observation.stereo) {
       const Eigen::Vector3d uvr(observation.u, observation.v, observation.u_right);
-      analytic.reset(rdh::optim::make_ba_stereo_cost(uvr, cam, bf, observation.sigma));
-      numeric.reset(rdh::optim::make_ba_stereo_cost_numeric(uvr, cam, bf, observation.sigma));
+      analytic.reset(
+          rdh::optim::make_ba_stereo_cost(uvr, cam, bf, observation.sigma, disparity_weight));
+      numeric.reset(rdh::optim::make_ba_stereo_cost_numeric(uvr, cam, bf, observation.sigma,
+                                                            disparity_weight));
     } else {
       analytic.reset(rdh::optim::make_ba_mono_cost(uv, cam, observation.sigma));
       numeric.reset(rdh::optim::make_ba_mono_cost_numeric(uv, cam, observation.sigma));
