@@ -18,7 +18,7 @@ Depth.min: 0.100000
 Depth.max: 8.000000
 # Weight of a depth-backed keypoint's disparity (bf / z) against its pixel in pose and
 # bundle adjustment; 0 = ORB-SLAM2's virtual right coordinate, as noisy as a pixel (a
-# depth noise of z^2 px / bf: 0.54 m at 4 m). w > 0 models z^2 px / (w bf).
+# depth noise of z^2 px / bf: 0.54 m at 4 m for fx 370); w > 0 models z^2 px / (w bf).
 Depth.disparityWeight: 0.000000
 # Depth-backed keypoints the first keyframe needs.
 Tracking.minInitPoints: 500
