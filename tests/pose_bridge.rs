@@ -121,8 +121,9 @@ fn time_of_flight_depth_sigma(z: f64) -> f64 {
 }
 
 /// A scene of `n` points seen from `truth`, 1 px noise, a share `outliers` of gross outliers
-/// (15..60 px off), every other point depth-backed when `stereo` (its right coordinate made, as
-/// an RGB-D frame makes it, from the observed u and a measured depth with Kinect noise).
+/// (15..60 px off), every other point depth-backed when `stereo`: its right coordinate made, as
+/// an RGB-D frame makes it, from the observed u and a depth with Kinect noise when
+/// `right_from_depth`, else the true one with 1 px noise of its own.
 /// Returns the observations and which ones are outliers.
 fn scene(
     rng: &mut Rng,
@@ -130,6 +131,7 @@ fn scene(
     n: usize,
     outliers: f64,
     stereo: bool,
+    right_from_depth: bool,
 ) -> (Vec<PoseObservation>, Vec<bool>) {
     let mut obs = Vec::new();
     let mut is_outlier = Vec::new();
@@ -142,8 +144,13 @@ fn scene(
             z,
         );
         let mut pixel = [uv[0] + rng.gaussian(), uv[1] + rng.gaussian()];
-        let measured_z = z + kinect_depth_sigma(z) * rng.gaussian();
-        let mut u_right = (stereo && i % 2 == 0).then(|| pixel[0] - BF / measured_z);
+        let mut u_right = (stereo && i % 2 == 0).then(|| {
+            if right_from_depth {
+                pixel[0] - BF / (z + kinect_depth_sigma(z) * rng.gaussian())
+            } else {
+                uv[0] - BF / z + rng.gaussian()
+            }
+        });
         let bad = rng.uniform(0.0, 1.0) < outliers;
         if bad {
             let r = rng.uniform(15.0, 60.0);
@@ -172,7 +179,9 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 fn run_noisy_scene(stereo: bool, seed: u64, disparity_weight: f64) {
     let mut rng = Rng(seed);
     let truth = pose([0.3, -0.5, 0.2], [0.4, -0.2, 1.5]);
-    let (obs, is_outlier) = scene(&mut rng, &truth, 400, 0.2, stereo);
+    // ORB-SLAM2's residual is tested with the right coordinate's own pixel noise, as its 3-DOF
+    // test expects; the weighted disparity with u_R made from the observed u and a noisy depth.
+    let (obs, is_outlier) = scene(&mut rng, &truth, 400, 0.2, stereo, disparity_weight > 0.0);
     // Start 8 cm and ~4 degrees away.
     let initial = pose([0.3 + 0.05, -0.5 - 0.03, 0.2 + 0.04], [0.46, -0.25, 1.53]);
     let settings = PoseOptimSettings {
@@ -224,9 +233,7 @@ fn run_noisy_scene(stereo: bool, seed: u64, disparity_weight: f64) {
         kept as f64 >= 0.9 * (obs.len() - n_out) as f64,
         "{kept} inliers kept"
     );
-    // ORB-SLAM2's u_R repeats the pixel's error, which its 3-DOF test does not expect: a little
-    // more of the true inliers fall out with depth than without.
-    assert!(share >= 0.92, "{share} classified correctly");
+    assert!(share >= 0.93, "{share} classified correctly");
 }
 
 #[test]
@@ -318,7 +325,7 @@ fn weighted_disparity_pins_the_pose_on_a_far_wall_half_hidden() {
 fn noise_free_observations_give_the_exact_pose() {
     let mut rng = Rng(5);
     let truth = pose([-1.2, 0.4, 2.0], [-1.0, 0.5, 3.0]);
-    let (mut obs, _) = scene(&mut rng, &truth, 50, 0.0, true);
+    let (mut obs, _) = scene(&mut rng, &truth, 50, 0.0, true, false);
     for o in &mut obs {
         let p_c = truth * o.point_in_world;
         o.pixel = project(&p_c);
@@ -341,7 +348,7 @@ fn noise_free_observations_give_the_exact_pose() {
 fn bad_inputs_are_errors() {
     let mut rng = Rng(9);
     let truth = Isometry3::identity();
-    let (obs, _) = scene(&mut rng, &truth, 10, 0.0, true);
+    let (obs, _) = scene(&mut rng, &truth, 10, 0.0, true, false);
     let s = PoseOptimSettings {
         bf: BF,
         ..PoseOptimSettings::default()
