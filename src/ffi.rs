@@ -621,12 +621,14 @@ mod bridge {
         fn new_slam_system(settings: &SlamSettings) -> Result<UniquePtr<SlamSystem>>;
 
         /// Track one frame: grey 8-bit and depth in metres (0 = none) of the settings' size,
-        /// `mask` empty or the same size (non-zero = no features).
+        /// `mask` empty or the same size (non-zero = no features); `person_in_view`: the
+        /// thermal mask found a person in this frame.
         fn track(
             self: Pin<&mut SlamSystem>,
             gray: &[u8],
             depth: &[f32],
             mask: &[u8],
+            person_in_view: bool,
             timestamp: f64,
         ) -> Result<SlamFrameStats>;
 

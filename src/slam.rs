@@ -33,8 +33,8 @@ pub use orb::{
 pub use place_database::{KeyframeDatabase, PlaceCandidate};
 pub use pose::{optimize_pose, Pinhole, PoseEstimate, PoseObservation, PoseOptimSettings};
 pub use system::{
-    FrameStats, LocalBaRecord, MapPoint, MappingStats, SlamSettings, SlamSystem, TrackedKeypoint,
-    TrackingMethod, TrackingState, DEFAULT_BASELINE_M, DEFAULT_TH_DEPTH,
+    FeatureMask, FrameStats, LocalBaRecord, MapPoint, MappingStats, SlamSettings, SlamSystem,
+    TrackedKeypoint, TrackingMethod, TrackingState, DEFAULT_BASELINE_M, DEFAULT_TH_DEPTH,
 };
 // Loop closing.
 pub use system::{LoopClosingSettings, LoopCounters, LoopEvent};

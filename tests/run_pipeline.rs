@@ -95,9 +95,11 @@ fn static_preset_is_tracked_within_1_5_cm_and_repeatable() {
 
 /// Where nobody walks the geometric check should cost little: the points outside the narrow
 /// thermal view that agree with the verified points' pose refine it (without them the pose rests
-/// on the thermal view's centre alone: 0.54 against 0.33 cm unmasked on this render; 0.42 with).
+/// on the thermal view's centre alone: 0.54 against 0.33 cm unmasked on this render), from the
+/// map's first frames on while the thermal camera has seen nobody (with the chi-square bound
+/// there too: 0.42 cm; without it 0.29).
 #[test]
-fn static_preset_geometric_check_costs_at_most_a_third_more_ate_than_no_mask() {
+fn static_preset_geometric_check_costs_at_most_a_tenth_more_ate_than_no_mask() {
     let dir = tempfile::tempdir().unwrap();
     let seq = rendered("static", FRAMES, &[]);
     let (masked, nm, plain, np, _) = masked_and_plain_ate(&seq, dir.path());
@@ -108,7 +110,7 @@ fn static_preset_geometric_check_costs_at_most_a_third_more_ate_than_no_mask() {
     );
     assert_eq!((nm, np), (FRAMES, FRAMES), "every frame tracked");
     assert!(
-        masked <= 1.35 * plain,
+        masked <= 1.1 * plain,
         "masked {masked} m against {plain} m unmasked"
     );
 }

@@ -20,7 +20,9 @@ pub mod stop;
 
 use crate::dense::worker::{DenseWorker, KeyframeImages};
 use crate::dense::{DenseMap, DenseMapper, DenseSettings};
-use crate::slam::{FrameStats, LocalBaRecord, MappingStats, Pinhole, SlamSystem, Vocabulary};
+use crate::slam::{
+    FeatureMask, FrameStats, LocalBaRecord, MappingStats, Pinhole, SlamSystem, Vocabulary,
+};
 use crate::slam::{LoopClosingSettings, LoopCounters, LoopEvent};
 use anyhow::{bail, Context, Result};
 use rdh_core::sequence::read_gray_png;
@@ -665,7 +667,10 @@ impl PreparedFrame {
         slam.track(
             &self.input.gray,
             &self.input.depth,
-            Some(&self.input.mask),
+            Some(FeatureMask {
+                values: &self.input.mask,
+                person_in_view: self.input.person_pixels > 0,
+            }),
             self.timestamp,
         )
     }

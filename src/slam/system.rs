@@ -277,6 +277,18 @@ pub struct LocalBaRecord {
     pub discarded: bool,
 }
 
+/// Where a frame's keypoints may come from (`MaskValue` per pixel: static, unknown = checked
+/// before they steer the pose, person = none; pixels without colour are person too) and
+/// whether the thermal mask found a person in the frame at all.
+#[derive(Debug, Clone, Copy)]
+pub struct FeatureMask<'a> {
+    /// One value per pixel, row-major, of the settings' size.
+    pub values: &'a [u8],
+    /// The thermal mask found a person in the frame: the agreeing unverified points of a young
+    /// map then refine the pose only within the chi-square bound.
+    pub person_in_view: bool,
+}
+
 /// The SLAM core: hand it undistorted grey + depth frames in order; it keeps the map and the
 /// trajectory. A whole run from a sequence folder is `examples/track_folder.rs`.
 ///
@@ -344,18 +356,20 @@ impl SlamSystem {
     }
 
     /// Track one frame: row-major grey image and depth in metres (0 = none) of the settings'
-    /// size; `mask` `None` or the same size (non-zero = no features there).
+    /// size; `mask` `None` or one of the same size.
     pub fn track(
         &mut self,
         gray: &[u8],
         depth_m: &[f32],
-        mask: Option<&[u8]>,
+        mask: Option<FeatureMask<'_>>,
         timestamp: f64,
     ) -> Result<FrameStats, SlamError> {
+        let (values, person_in_view) =
+            mask.map_or((&[][..], false), |m| (m.values, m.person_in_view));
         Ok(self
             .inner
             .pin_mut()
-            .track(gray, depth_m, mask.unwrap_or(&[]), timestamp)?)
+            .track(gray, depth_m, values, person_in_view, timestamp)?)
     }
 
     /// Wait until local mapping has processed every keyframe (threaded mode; immediate in

@@ -32,7 +32,8 @@ SlamSystem::~SlamSystem() = default;
 
 SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
                                  rust::Slice<const float> depth,
-                                 rust::Slice<const std::uint8_t> mask, double timestamp) {
+                                 rust::Slice<const std::uint8_t> mask, bool person_in_view,
+                                 double timestamp) {
   return guarded("SlamSystem::track", [&] {
     const std::size_t n = static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_);
     if (gray.size() != n || depth.size() != n || (!mask.empty() && mask.size() != n)) {
@@ -47,7 +48,7 @@ SlamFrameStats SlamSystem::track(rust::Slice<const std::uint8_t> gray,
     cv::Mat m;
     if (!mask.empty())
       m = cv::Mat(height_, width_, CV_8UC1, const_cast<std::uint8_t*>(mask.data()));
-    const auto s = impl_->track(g, d, m, timestamp);
+    const auto s = impl_->track(g, d, m, person_in_view, timestamp);
     SlamFrameStats out;
     out.state = s.state;
     out.keyframe = s.keyframe;

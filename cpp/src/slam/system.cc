@@ -103,10 +103,10 @@ void System::finish() {
 }
 
 tracking::TrackStats System::track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
-                                   double timestamp) {
+                                   bool person_in_view, double timestamp) {
   if (threaded()) mapping_queue_->rethrow_error();
   const MappingTime mapping = process_due(frames_tracked_);
-  tracking::TrackStats stats = tracker_.track(gray, depth, mask, timestamp);
+  tracking::TrackStats stats = tracker_.track(gray, depth, mask, person_in_view, timestamp);
   ++frames_tracked_;
   stats.ms_mapping += mapping.ms;
   stats.cpu_ms_mapping += mapping.cpu_ms;

@@ -122,7 +122,10 @@ void Frame::refine_with_agreeing(const std::vector<optim::PoseObservation>& veri
   // The same rise in the verified points' own residual scale (sigma is the pixel noise bound,
   // the keypoints' actual noise is often far below it).
   const double variance_factor = dof > 0.0 ? own / dof : 1.0;
-  if (!(rise <= kPoseChangeChi2 * variance_factor)) return;
+  // Central points alone leave rotation and sideways translation nearly interchangeable, and the
+  // young map's points carry their one keyframe's depth errors in common: their own optimum is
+  // centimetres off and the bound would keep it.
+  if (!verified_view_only && !(rise <= kPoseChangeChi2 * variance_factor)) return;
   cam_from_world = map::from_pose_vector(joint.cam_from_world);
   for (std::size_t k = 0; k < n_inliers; ++k) outlier[inlier_index[k]] = !joint.inliers[k];
 }

@@ -85,7 +85,7 @@ Tracker::Tracker(const slam::SlamSettings& settings, map::Map& map,
 }
 
 TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
-                          double timestamp) {
+                          bool person_in_view, double timestamp) {
   const auto& cam = settings_.camera;
   if (gray.type() != CV_8UC1 || gray.cols != cam.width || gray.rows != cam.height) {
     throw std::invalid_argument("tracker: the grey image must be CV_8U of the camera's size");
@@ -97,6 +97,7 @@ TrackStats Tracker::track(const cv::Mat& gray, const cv::Mat& depth, const cv::M
   const double cpu_start = thread_cpu_ms();
   TrackStats stats;
   const double extract_cpu_correction = extract_frame(gray, depth, mask, timestamp);
+  current_.person_in_view = person_in_view;
   stats.n_features = static_cast<int>(current_.features.size());
   for (double d : current_.features.depth) stats.n_with_depth += d > 0 ? 1 : 0;
   stats.ms_extract = ms_since(t_start);
@@ -305,6 +306,8 @@ void Tracker::make_map_keyframe(map::Id gap_parent, long map_id) {
   }
   reference_ = id;
   last_keyframe_frame_ = current_.index;
+  map_start_frame_ = current_.index;
+  person_seen_in_map_ = current_.person_in_view;
   on_keyframe_(id);
   inliers_ = depth_backed_keypoints();
 }
@@ -353,7 +356,14 @@ void Tracker::start_new_map(TrackStats& stats) {
   stats.n_inliers = inliers_;
 }
 
-int Tracker::optimise_pose() { return current_.optimise_pose(map_, settings_.camera); }
+int Tracker::optimise_pose() {
+  // A point is verified at the earliest after kVerifyFrames consistent frames, checked after
+  // each pose. A person the thermal camera sees may have others beside them outside its view.
+  person_seen_in_map_ = person_seen_in_map_ || current_.person_in_view;
+  current_.verified_view_only =
+      !person_seen_in_map_ && current_.index - map_start_frame_ <= kVerifyFrames;
+  return current_.optimise_pose(map_, settings_.camera);
+}
 
 void Tracker::drop_outliers() {
   for (std::size_t i = 0; i < current_.points.size(); ++i) {

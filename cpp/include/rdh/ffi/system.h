@@ -31,7 +31,7 @@ class SlamSystem {
   SlamSystem& operator=(const SlamSystem&) = delete;
 
   SlamFrameStats track(rust::Slice<const std::uint8_t> gray, rust::Slice<const float> depth,
-                       rust::Slice<const std::uint8_t> mask, double timestamp);
+                       rust::Slice<const std::uint8_t> mask, bool person_in_view, double timestamp);
   void set_vocabulary(const Vocabulary& vocabulary);
   void finish();
   rust::Vec<SlamPose> camera_trajectory() const;

@@ -80,7 +80,7 @@ class System {
 
   /// See tracking::Tracker::track.
   tracking::TrackStats track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
-                             double timestamp);
+                             bool person_in_view, double timestamp);
 
   /// The keypoints of the last frame given to track() and what tracking made of each.
   std::vector<KeypointUse> last_frame_keypoints() const;

@@ -20,6 +20,13 @@ struct Frame {
   std::vector<bool> outlier;
   /// The last optimise_pose had too few verified matches and used the unverified ones too.
   bool pose_from_unverified = false;
+  /// The thermal mask found a person somewhere in this frame.
+  bool person_in_view = false;
+  /// Set by the tracker while the map is younger than the verification window and the thermal
+  /// mask has found nobody since it began: no point outside the thermal view can have been
+  /// verified yet, so the verified points are only those of that narrow view, and the agreeing
+  /// unverified ones refine the pose without the chi-square bound.
+  bool verified_view_only = false;
 
   /// Map points matched and not flagged outliers.
   int matched_inliers() const;
@@ -40,7 +47,8 @@ struct Frame {
  private:
   /// Keep the pose of the verified inliers and the agreeing unverified matches together when the
   /// verified inliers' chi-square rises from their own optimum by no more than a pose's 95 %
-  /// bound (6 degrees of freedom), measured in their own residual scale.
+  /// bound (6 degrees of freedom), measured in their own residual scale; always while
+  /// `verified_view_only`.
   void refine_with_agreeing(const std::vector<optim::PoseObservation>& verified,
                             const std::vector<std::size_t>& verified_index,
                             const optim::PoseOptimResult& verified_result,

@@ -114,9 +114,10 @@ class Tracker {
           std::function<void(map::Id)> on_keyframe, map::MapAccess map_access);
 
   /// Track one frame: grey CV_8UC1, depth CV_32FC1 metres (0 = none), mask empty or CV_8UC1
-  /// (non-zero = no features there).
+  /// (non-zero = no features there: the mask also blocks pixels without colour, so
+  /// `person_in_view` says whether the thermal mask found a person in the frame).
   TrackStats track(const cv::Mat& gray, const cv::Mat& depth, const cv::Mat& mask,
-                   double timestamp);
+                   bool person_in_view, double timestamp);
 
   /// How the keyframe decision learns whether local mapping is idle and how many keyframes
   /// wait for it; without it local mapping counts as always idle.
@@ -217,6 +218,10 @@ class Tracker {
   std::set<map::Id> young_keyframes_;
   map::Id reference_ = map::kNone;
   long last_keyframe_frame_ = 0;
+  /// Frame index of the current map's first keyframe.
+  long map_start_frame_ = 0;
+  /// The thermal mask has found a person in a frame of the current map.
+  bool person_seen_in_map_ = false;
   long next_index_ = 0;
   int inliers_ = 0;
   std::vector<map::Id> local_keyframes_;
