@@ -101,7 +101,14 @@ pub fn rebuild_map(
             .with_context(|| format!("dense cloud of keyframe {:.6}", kf.timestamp))?;
         progress(k + 1, keyframes.len());
     }
-    mapper.build(&keyframes).context("building the dense map")
+    // The clouds are placed by the file's poses: a bad pose (a point too far out for the voxel
+    // grid) is that file's fault.
+    mapper.build(&keyframes).with_context(|| {
+        format!(
+            "building the dense map from the keyframe poses of {}",
+            kf_path.display()
+        )
+    })
 }
 
 /// The bag topics a run used, from its `run.json` (`input_topics`); the defaults for runs of
